@@ -1,0 +1,74 @@
+"""The `legvision` command line: one subcommand per module, found in COMMANDS.
+
+Each command module defines HELP (one line), add_arguments(parser) and run(args) -> int, and
+keeps heavy imports (pydrake) inside run() so `legvision --help` stays fast. Any LegvisionError
+becomes one line on stderr and exit code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+
+from models.errors import LegvisionError
+
+# (subcommand, module). A module that does not exist yet is skipped.
+COMMANDS = [
+    ("info", "diagrams.cmd_info"),
+    ("simulate", "diagrams.cmd_simulate"),
+    ("calibrate", "diagrams.cmd_calibrate"),
+    ("reproduce", "analysis.cmd_reproduce"),
+    ("stability", "analysis.cmd_stability"),
+    ("singularity", "analysis.cmd_singularity"),
+    ("calibrate-mechanism", "analysis.cmd_calibrate_mechanism"),
+    ("image-noise", "analysis.cmd_image_noise"),
+    ("bench", "analysis.cmd_bench"),
+]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse prints usage too; keep it short)
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="legvision",
+        description=(
+            "Simulate, calibrate and servo a Gough-Stewart robot through a camera that watches its legs "
+            "(Andreff & Martinet, IEEE T-RO 2006; Renaud et al., IEEE T-RO 2005)."
+        ),
+        epilog="Run 'legvision COMMAND --help' for the options of a command.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, module_name in COMMANDS:
+        if importlib.util.find_spec(module_name) is None:
+            continue
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=module.HELP, description=getattr(module, "DESCRIPTION", module.HELP))
+        p.add_argument("--config", metavar="FILE", help="TOML configuration (default: the shipped one; see 'legvision info --print-config')")
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args._run(args) or 0)
+    except LegvisionError as exc:
+        sys.stderr.write(f"legvision {args.command}: error: {exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"legvision {args.command}: interrupted; results written so far are kept\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

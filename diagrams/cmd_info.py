@@ -1,0 +1,74 @@
+"""`legvision info`: the robot, camera and noise model in use, and a short kinematics demo."""
+from __future__ import annotations
+
+import numpy as np
+
+HELP = "print the robot, camera, noise model and controller in use (from the configuration)"
+
+
+def add_arguments(p):
+    p.add_argument("--print-config", action="store_true", help="print the full configuration file (a template to copy and edit)")
+    p.add_argument("--demo", action="store_true", help="also run a short kinematics demo: IK, FK and leg edges at the goal pose")
+
+
+def run(args) -> int:
+    from models.config import DEFAULT_CONFIG_TEXT, load_config
+
+    if args.print_config:
+        print(DEFAULT_CONFIG_TEXT, end="")
+        return 0
+    cfg = load_config(args.config)
+    print(describe(cfg))
+    if args.demo:
+        print(demo(cfg))
+    return 0
+
+
+def describe(cfg) -> str:
+    from models.camera import observe_legs
+    from models.hexapod import inverse_jacobian_about, inverse_kinematics
+
+    g, cam, raw = cfg.geometry, cfg.camera, cfg.raw
+    home = g.home_pose()
+    q, u = inverse_kinematics(g, home)
+    D = inverse_jacobian_about(u, home.apply(g.p_EB), home.p)
+    seen = observe_legs(g, cam, home).visible
+    r, c, n, k = raw["robot"], raw["camera"], raw["noise"], raw["controller"]
+    lines = [
+        f"configuration: {cfg.source}",
+        "robot: Gough-Stewart 'Table de Stewart' (2006 paper, Section VI; angle step 2k*pi/3)",
+        f"  base radius {r['base_radius']} m, alpha {r['base_half_angle_deg']} deg; platform radius {r['platform_radius']} m, beta {r['platform_half_angle_deg']} deg",
+        f"  stroke [{g.stroke_min}, {g.stroke_max}] m, leg cylinder radius {g.leg_radius} m, platform mass {r['platform_mass']} kg",
+        f"  home pose (all legs {g.stroke_min} m): platform {home.p[2]:.4f} m above the base; "
+        f"cond(D_inv about the platform centre, m & rad) = {np.linalg.cond(D):.2f}",
+        f"camera: {cam.width}x{cam.height} px, fx {cam.fx}, fy {cam.fy}, principal point ({cam.cx}, {cam.cy})",
+        f"  optical centre {c['position']} m looking at {c['target']} m (base frame); rate {c['rate_hz']} Hz "
+        f"(rendered {c['rendered_rate_hz']} Hz); legs visible at home: {int(seen.sum())}/6",
+        f"noise: edge unit vectors rotated by a random angle uniform in [0, {n['amplitude_deg']}] deg about a uniform axis; seed {n['seed']}",
+        f"controller: lambda {k['gain']}" + (f" adaptive ({k['gain_zero']} -> {k['gain_inf']}, slope {k['slope_zero']})" if k["adaptive"] else " constant")
+        + f"; legs {k['legs']}; joint sensors {'used' if k['use_joint_sensors'] else 'not used (q_med)'}",
+    ]
+    return "\n".join(lines)
+
+
+def demo(cfg) -> str:
+    from models.camera import observe_legs
+    from models.hexapod import forward_kinematics, inverse_kinematics
+    from models.lines import direction_from_edges
+    from models.so3 import rotation_angle_between
+
+    g, cam = cfg.geometry, cfg.camera
+    goal = cfg.goal_pose()
+    q, _ = inverse_kinematics(g, goal)
+    fk = forward_kinematics(g, q, seed=g.home_pose())
+    obs = observe_legs(g, cam, goal)
+    u = direction_from_edges(obs.edges[:, 0], obs.edges[:, 1], obs.u_C)
+    lines = [
+        "demo: goal pose of Section VI-B (10 cm up, 15 deg about the platform x axis)",
+        "  IK leg lengths (m): " + " ".join(f"{v:.4f}" for v in q),
+        f"  FK from the home pose: {fk.iterations} Newton iterations, residual {fk.residual:.1e} m, "
+        f"position error {np.linalg.norm(fk.X_WE.p - goal.p):.1e} m, "
+        f"orientation error {np.rad2deg(rotation_angle_between(fk.X_WE.R, goal.R)):.1e} deg",
+        f"  leg directions from the two image edges (eq. 17): max error {np.max(np.abs(u - obs.u_C)):.1e}",
+    ]
+    return "\n".join(lines)

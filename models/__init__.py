@@ -1,0 +1,1 @@
+"""Geometry and mathematics of legvision: no Drake systems here (see ../shared/DESIGN.md)."""
