@@ -1,0 +1,34 @@
+"""The camera's line measurement: exact leg edges plus the noise model, one function for every path.
+
+The Drake `LegCamera` system and the fast kinematic path of the calibration campaigns both call
+`measure_leg_edges`, so the same pose, amplitude and random stream give the same edges.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from models.camera import CameraModel, LegObservation, observe_legs
+from models.hexapod import HexapodGeometry
+from models.noise import perturb_unit_vectors
+from models.pose import Pose
+
+
+def measure_leg_edges(
+    geometry: HexapodGeometry,
+    camera: CameraModel,
+    X_WE: Pose,
+    amplitude_rad: float,
+    rng: np.random.Generator | None,
+) -> LegObservation:
+    """Edges of the six legs at X_WE as measured: eq. (15)-(16) then the noise of Section VI-A.
+
+    Noise is drawn for all 12 edges in leg order (edge 1 then edge 2) whether a leg is visible or
+    not, so the random stream does not depend on visibility. rng may be None when amplitude is 0.
+    """
+    obs = observe_legs(geometry, camera, X_WE)
+    if amplitude_rad == 0.0:
+        return obs
+    clean = np.where(np.isnan(obs.edges), 0.0, obs.edges)
+    noisy = perturb_unit_vectors(clean, amplitude_rad, rng)
+    noisy[~obs.visible] = np.nan
+    return LegObservation(noisy, obs.visible, obs.u_C, obs.p_CA)
