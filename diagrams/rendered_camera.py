@@ -1,0 +1,111 @@
+"""The rendered leg camera: Drake RgbdSensor + RenderEngineVtk at the configured camera, and the edge tracker.
+
+`add_rendered_leg_camera(builder, hexapod, cfg)` is a drop-in for `LegCamera` (docs/interfaces.md):
+its `leg_edges` (36, h^e in C oriented outwards as models.lines.cylinder_edges, zeros where
+invalid) and `leg_visibility` (6) come from real pixels through `systems.leg_edge_tracker`.
+
+Lighting (measured, ../shared/DESIGN.md): VTK's default headlight darkens cylinder rims and shifts the
+visible edge inwards, so the renderer uses a light background and two directional world lights.
+The pixel convention of Drake's CameraInfo (pixel centres at integers, centre (w-1)/2 for a
+symmetric camera) matches models.camera, so cx, cy are passed unchanged.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from models.camera import CameraModel
+from models.pose import Pose
+
+RENDERER_NAME = "legvision_vtk"
+BACKGROUND_RGB = (0.92, 0.92, 0.92)
+LEG_RGBA = (0.15, 0.15, 0.18, 1.0)       # dark legs on a light scene: sharp silhouettes
+LIGHTS = (  # (direction in W, intensity)
+    ((-1.0, 0.3, -1.0), 0.6),
+    ((-1.0, -0.3, -0.3), 0.6),
+)
+
+
+def render_engine_params():
+    """RenderEngineVtkParams: light background, two directional lights fixed in the world, no headlight."""
+    from pydrake.geometry import LightParameter, RenderEngineVtkParams
+
+    lights = [LightParameter(type="directional", frame="world", direction=list(d), intensity=i) for d, i in LIGHTS]
+    return RenderEngineVtkParams(default_clear_color=list(BACKGROUND_RGB), lights=lights)
+
+
+def ensure_renderer(scene_graph, name: str = RENDERER_NAME) -> str:
+    """Add the VTK renderer to `scene_graph` once (geometries registered earlier are added too)."""
+    from pydrake.geometry import MakeRenderEngineVtk
+
+    if not scene_graph.HasRenderer(name):
+        scene_graph.AddRenderer(name, MakeRenderEngineVtk(render_engine_params()))
+    return name
+
+
+def make_rgbd_sensor(scene_graph, camera: CameraModel, renderer_name: str = RENDERER_NAME):
+    """An RgbdSensor welded to the world at X_WC with the intrinsics of `camera` (x right, y down, z forward)."""
+    from pydrake.geometry import ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, RenderCameraCore
+    from pydrake.math import RigidTransform
+    from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+    info = CameraInfo(camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy)
+    core = RenderCameraCore(renderer_name, info, ClippingRange(0.01, 20.0), RigidTransform())
+    return RgbdSensor(
+        scene_graph.world_frame_id(),
+        camera.X_WC.to_drake(),
+        ColorRenderCamera(core, False),
+        DepthRenderCamera(core, DepthRange(0.01, 20.0)),
+    )
+
+
+@dataclass
+class RenderedLegCamera:
+    """Handles of the rendered camera in a diagram (ports as LegCamera's, plus the image and uncertainty)."""
+
+    sensor: object
+    tracker: object
+    leg_edges_output: object
+    leg_visibility_output: object
+    leg_edge_uncertainty_output: object
+    color_image_output: object
+    label_image_output: object
+
+    def initialize(self, root_context, X_WE: Pose) -> None:
+        """Restart tracking from the exact edges at a known platform pose (call after setting the plant state)."""
+        self.tracker.initialize(self.tracker.GetMyMutableContextFromRoot(root_context), X_WE)
+
+
+def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None, start_pose: Pose | None = None):
+    """Add renderer, RgbdSensor and LegEdgeTracker to `builder` for the plant `hexapod` (docs/interfaces.md).
+
+    rate_hz: frame rate (default cfg.raw['camera']['rendered_rate_hz']). start_pose: the known pose the
+    tracker starts from (default the home pose, Section VI-B); use `.initialize` for another one later.
+    """
+    from systems.leg_edge_tracker import LegEdgeTracker, TrackerSettings
+
+    rate = float(cfg.raw["camera"]["rendered_rate_hz"] if rate_hz is None else rate_hz)
+    ensure_renderer(hexapod.scene_graph)
+    sensor = builder.AddSystem(make_rgbd_sensor(hexapod.scene_graph, cfg.camera))
+    sensor.set_name("rendered_leg_camera")
+    builder.Connect(hexapod.scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    settings = TrackerSettings(observed_length=observed_cylinder_length(hexapod, cfg))
+    start = cfg.geometry.home_pose() if start_pose is None else start_pose
+    tracker = builder.AddSystem(LegEdgeTracker(cfg.geometry, cfg.camera, settings, rate, start))
+    builder.Connect(sensor.color_image_output_port(), tracker.get_input_port(0))
+    return RenderedLegCamera(
+        sensor,
+        tracker,
+        tracker.GetOutputPort("leg_edges"),
+        tracker.GetOutputPort("leg_visibility"),
+        tracker.GetOutputPort("leg_edge_uncertainty"),
+        sensor.color_image_output_port(),
+        sensor.label_image_output_port(),
+    )
+
+
+def observed_cylinder_length(hexapod, cfg) -> float:
+    """Length (m) from A_i of the leg part of radius R: the plant's value when it states one."""
+    length = getattr(hexapod, "observed_length", None)
+    return float(length) if length is not None else float(cfg.geometry.stroke_min)

@@ -1,0 +1,379 @@
+"""Leg-edge tracker: a colour image in, the two image edges of each leg out (2006 paper, Sections III-B, VI-A).
+
+The 2006 paper simulates the camera by perturbing ideal edges and names real edge detection as the
+delicate part; this module measures the edges in rendered pixels instead. For each leg and side:
+
+1. predict the edge's pixel line from the two previous estimates (constant velocity in h^e),
+   initialised from the exact projection (eq. 15-16) at the known starting pose;
+2. keep the Canny pixels of a band around that line, along the observed cylinder only (from A_i
+   along the predicted direction, ends trimmed), whose gradient points outwards (dark leg, light
+   scene) and that lie outside every other leg's predicted silhouette (occlusion);
+3. refine each pixel to sub-pixel along the line normal (parabola through the gradient peak);
+4. fit the line robustly (Tukey-weighted total least squares), orient it outwards as
+   models.lines.cylinder_edges (h^e . P = -R on the axis) and convert it to h^e in C.
+
+A leg is valid only when both edges have enough support and the fitted lines stay close to the
+prediction; otherwise it is reported invalid (zeros), never guessed, and its last good estimate is
+kept to re-acquire it. The label image is never used here (tests use it to score the tracker).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from models.camera import CameraModel, observe_legs
+from models.hexapod import HexapodGeometry
+from models.lines import axis_from_edges
+from models.pose import Pose
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """Tuning of the tracker (pixels unless stated).
+
+    observed_length: length (m) of the observed leg cylinder from A_i (the part of radius R).
+    """
+
+    observed_length: float
+    band_half_width: float = 10.0
+    end_trim: float = 0.12          # fraction of the segment dropped at each end (joints, platform)
+    occlusion_margin: float = 4.0   # dilation of other legs' silhouettes
+    canny_low: int = 40
+    canny_high: int = 120
+    gradient_cos_min: float = 0.8   # gradient direction vs the predicted outward normal
+    min_support: int = 40           # inliers per edge
+    min_support_fraction: float = 0.25  # inliers / predicted segment length
+    inlier_px: float = 1.5
+    max_jump_px: float = 6.0        # fitted line vs prediction, at the segment ends
+
+
+@dataclass
+class TrackResult:
+    """One frame: edges (6, 2, 3) h^e in C (zeros where invalid), valid (6,), uncertainty (6, 2) rad, support (6, 2)."""
+
+    edges: np.ndarray
+    valid: np.ndarray
+    uncertainty: np.ndarray
+    support: np.ndarray
+
+
+def _outward_pixel_line(camera: CameraModel, h_e: np.ndarray) -> np.ndarray:
+    """Pixel line l (l0 col + l1 row + l2 = 0, unit normal) with the leg's interior on the negative side."""
+    return camera.line_to_pixels(h_e)
+
+
+def _segment_on_line(l: np.ndarray, p0: np.ndarray, p1: np.ndarray):
+    """Feet of the pixel points p0, p1 on line l, and the unit tangent from p0 towards p1."""
+    n = l[:2]
+    f0 = p0 - (n @ p0 + l[2]) * n
+    f1 = p1 - (n @ p1 + l[2]) * n
+    d = f1 - f0
+    length = np.linalg.norm(d)
+    return f0, d / max(length, 1e-9), length
+
+
+def _bilinear(gray: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Gray values at sub-pixel (x=col, y=row), clamped to the image."""
+    h, w = gray.shape
+    x = np.clip(x, 0, w - 1.001)
+    y = np.clip(y, 0, h - 1.001)
+    x0 = np.floor(x).astype(int)
+    y0 = np.floor(y).astype(int)
+    fx, fy = x - x0, y - y0
+    g00 = gray[y0, x0]
+    g01 = gray[y0, x0 + 1]
+    g10 = gray[y0 + 1, x0]
+    g11 = gray[y0 + 1, x0 + 1]
+    return (g00 * (1 - fx) + g01 * fx) * (1 - fy) + (g10 * (1 - fx) + g11 * fx) * fy
+
+
+def _subpixel_along_normal(gray: np.ndarray, pts: np.ndarray, n: np.ndarray, half: int = 3) -> np.ndarray:
+    """Move each point to the gradient peak of the intensity profile along n (parabola fit)."""
+    s = np.arange(-half, half + 1, dtype=float)
+    xs = pts[:, 0:1] + s[None] * n[0]
+    ys = pts[:, 1:2] + s[None] * n[1]
+    prof = _bilinear(gray, xs, ys)
+    grad = np.abs(np.diff(prof, axis=1))  # between samples k and k+1, at s_k + 0.5
+    k = np.argmax(grad, axis=1)
+    k = np.clip(k, 1, grad.shape[1] - 2)
+    idx = np.arange(len(pts))
+    gm, g0, gp = grad[idx, k - 1], grad[idx, k], grad[idx, k + 1]
+    den = gm - 2 * g0 + gp
+    off = np.where(np.abs(den) > 1e-9, 0.5 * (gm - gp) / np.where(np.abs(den) > 1e-9, den, 1.0), 0.0)
+    shift = s[k] + 0.5 + np.clip(off, -0.5, 0.5)
+    return pts + shift[:, None] * n[None]
+
+
+def _robust_line_fit(pts: np.ndarray, l0: np.ndarray, inlier_px: float, iterations: int = 6):
+    """Tukey-weighted total least squares line through pts, started from l0; returns (l, inlier mask)."""
+    l = l0.copy()
+    for _ in range(iterations):
+        r = pts @ l[:2] + l[2]
+        mad = np.median(np.abs(r - np.median(r)))
+        c = max(4.685 * 1.4826 * mad, 2.0 * inlier_px)
+        w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
+        if w.sum() < 2:
+            break
+        mean = (w[:, None] * pts).sum(0) / w.sum()
+        d = pts - mean
+        cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(0)
+        evals, evecs = np.linalg.eigh(cov)
+        n = evecs[:, 0]
+        if n @ l[:2] < 0:
+            n = -n
+        l = np.array([n[0], n[1], -n @ mean])
+    r = pts @ l[:2] + l[2]
+    return l, np.abs(r) < inlier_px
+
+
+def _line_from_two_points(a: np.ndarray, b: np.ndarray, like: np.ndarray) -> np.ndarray:
+    n = np.array([a[1] - b[1], b[0] - a[0]])
+    n /= np.linalg.norm(n)
+    if n @ like[:2] < 0:
+        n = -n
+    return np.array([n[0], n[1], -n @ a])
+
+
+class LegEdgeTrackerCore:
+    """The tracking algorithm on numpy images (no Drake): `reset(X_WE)` then `track(rgb)` per frame."""
+
+    def __init__(self, geometry: HexapodGeometry, camera: CameraModel, settings: TrackerSettings):
+        self.geometry = geometry
+        self.camera = camera
+        self.settings = settings
+        self.p_CA = camera.X_CW.apply(geometry.p_WA)
+        self.pix_A = camera.project(self.p_CA)
+        self.reset_edges(np.full((6, 2, 3), np.nan), np.zeros(6, bool))
+
+    def reset(self, X_WE: Pose) -> None:
+        """Initialise from the exact projection of the legs at a known pose (eq. 15-16)."""
+        obs = observe_legs(self.geometry, self.camera, X_WE)
+        self.reset_edges(obs.edges, obs.visible)
+
+    def reset_edges(self, edges: np.ndarray, known: np.ndarray) -> None:
+        self.last = np.array(edges, dtype=float)        # last good estimate per leg
+        self.before = self.last.copy()                   # the one before (for the velocity)
+        self.known = np.array(known, bool)               # a good estimate exists
+        self.fresh = self.known.copy()                   # last frame was good (velocity usable)
+
+    def predicted_edges(self) -> np.ndarray:
+        """Constant-velocity prediction of h^e (renormalized); the last estimate when a frame was missed."""
+        pred = np.where(self.fresh[:, None, None], 2 * self.last - self.before, self.last)
+        return pred / np.linalg.norm(pred, axis=-1, keepdims=True)
+
+    def _leg_segments(self, pred: np.ndarray, length: float):
+        """Pixel end points (A_i, A_i + length u_i) and the silhouette quadrilateral of each predicted leg."""
+        up_C = self.camera.X_CW.rotate(np.array([0.0, 0.0, 1.0]))  # legs rise from the base
+        ends = np.full((6, 2, 2), np.nan)
+        polys = [None] * 6
+        for i in range(6):
+            if not self.known[i]:
+                continue
+            u, _, _ = axis_from_edges(pred[i, 0], pred[i, 1], self.geometry.leg_radius, sign_reference=up_C)
+            ends[i] = [self.pix_A[i], self.camera.project(self.p_CA[i] + length * u)]
+            if not np.all(np.isfinite(ends[i])):
+                continue
+            corners = []
+            for k in range(2):
+                l = _outward_pixel_line(self.camera, pred[i, k])
+                f0, _, _ = _segment_on_line(l, ends[i, 0], ends[i, 1])
+                f1, _, _ = _segment_on_line(l, ends[i, 1], ends[i, 0])
+                corners += [f0, f1] if k == 0 else [f1, f0]
+            polys[i] = np.array(corners)
+        return ends, polys
+
+    def track(self, rgb: np.ndarray) -> TrackResult:
+        s = self.settings
+        gray_u8 = cv2.cvtColor(np.ascontiguousarray(rgb[..., :3]), cv2.COLOR_RGB2GRAY)
+        gray = gray_u8.astype(np.float32)
+        canny = cv2.Canny(gray_u8, s.canny_low, s.canny_high, L2gradient=True)
+        gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+        gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+        pred = self.predicted_edges()
+        ends, _ = self._leg_segments(pred, s.observed_length)
+        _, polys = self._leg_segments(pred, self.geometry.stroke_max)  # occluders: the whole leg
+        height, width = gray.shape
+        edges = np.zeros((6, 2, 3))
+        valid = np.zeros(6, bool)
+        unc = np.zeros((6, 2))
+        support = np.zeros((6, 2), int)
+        for i in range(6):
+            if not self.known[i] or not np.all(np.isfinite(ends[i])):
+                continue
+            mask = np.zeros((height, width), np.uint8)
+            for j in range(6):
+                if j != i and polys[j] is not None:
+                    cv2.fillConvexPoly(mask, np.round(polys[j]).astype(np.int32), 1)
+            if s.occlusion_margin > 0:
+                k = int(2 * s.occlusion_margin + 1)
+                mask = cv2.dilate(mask, np.ones((k, k), np.uint8))
+            ok = True
+            fitted = []
+            for side in range(2):
+                l_pred = _outward_pixel_line(self.camera, pred[i, side])
+                res = self._fit_edge(gray, canny, gx, gy, mask, l_pred, ends[i])
+                if res is None:
+                    ok = False
+                    break
+                l_fit, n_in, sigma = res
+                fitted.append(l_fit)
+                support[i, side] = n_in
+                unc[i, side] = sigma
+            if not ok:
+                continue
+            h1 = self.camera.line_from_pixels(fitted[0])
+            h2 = self.camera.line_from_pixels(fitted[1])
+            edges[i] = [h1, h2]
+            valid[i] = True
+        self._update(edges, valid)
+        return TrackResult(edges, valid, np.where(valid[:, None], unc, 0.0), support)
+
+    def _fit_edge(self, gray, canny, gx, gy, occluded, l_pred, ends):
+        """Fit one edge line near l_pred; None when the support is too weak or the fit jumped."""
+        s = self.settings
+        f0, t, length = _segment_on_line(l_pred, ends[0], ends[1])
+        if length < 10:
+            return None
+        n = l_pred[:2]
+        a = f0 + s.end_trim * length * t
+        b = f0 + (1 - s.end_trim) * length * t
+        w = s.band_half_width
+        corners = np.array([a + w * n, a - w * n, b - w * n, b + w * n])
+        height, width = gray.shape
+        c0, r0 = np.floor(corners.min(0)).astype(int)
+        c1, r1 = np.ceil(corners.max(0)).astype(int)
+        c0, r0 = max(c0, 0), max(r0, 0)
+        c1, r1 = min(c1, width - 1), min(r1, height - 1)
+        if c1 <= c0 or r1 <= r0:
+            return None
+        rows, cols = np.nonzero(canny[r0 : r1 + 1, c0 : c1 + 1])
+        rows += r0
+        cols += c0
+        pts = np.stack([cols, rows], axis=1).astype(float)
+        dist = pts @ n + l_pred[2]
+        along = (pts - a) @ t
+        seg = (1 - 2 * s.end_trim) * length
+        keep = (np.abs(dist) <= w) & (along >= 0) & (along <= seg) & (occluded[rows, cols] == 0)
+        g = np.stack([gx[rows, cols], gy[rows, cols]], axis=1)
+        gnorm = np.linalg.norm(g, axis=1)
+        keep &= (g @ n) > s.gradient_cos_min * gnorm  # dark inside, bright outside
+        pts = pts[keep]
+        if len(pts) < s.min_support:
+            return None
+        pts = _subpixel_along_normal(gray, pts, n)
+        l_fit, inl = _robust_line_fit(pts, l_pred, s.inlier_px)
+        n_in = int(inl.sum())
+        if n_in < max(s.min_support, s.min_support_fraction * seg):
+            return None
+        # Jump test: the fitted line must stay near the prediction at both trimmed ends.
+        if max(abs(l_fit @ [*a, 1.0]), abs(l_fit @ [*b, 1.0])) > s.max_jump_px + w:
+            return None
+        q = pts[inl]
+        r = q @ l_fit[:2] + l_fit[2]
+        tq = (q - q.mean(0)) @ np.array([-l_fit[1], l_fit[0]])
+        sigma_r = np.sqrt(np.sum(r**2) / max(n_in - 2, 1))
+        sigma_end = sigma_r * np.sqrt(1.0 / n_in + np.max(tq**2) / max(np.sum(tq**2), 1e-9))
+        # Uncertainty of h^e: rotation angle when one support end moves by sigma_end across the line.
+        e0 = q[np.argmin(tq)]
+        e1 = q[np.argmax(tq)]
+        f_a = e0 - (l_fit[:2] @ e0 + l_fit[2]) * l_fit[:2]
+        f_b = e1 - (l_fit[:2] @ e1 + l_fit[2]) * l_fit[:2]
+        moved = _line_from_two_points(f_a, f_b + sigma_end * l_fit[:2], l_fit)
+        h0 = self.camera.line_from_pixels(l_fit)
+        h1 = self.camera.line_from_pixels(moved)
+        angle = float(np.arccos(np.clip(h0 @ h1, -1.0, 1.0)))
+        return l_fit, n_in, angle
+
+    def _update(self, edges, valid):
+        for i in range(6):
+            if valid[i]:
+                self.before[i] = self.last[i] if self.fresh[i] else edges[i]
+                self.last[i] = edges[i]
+        self.fresh = valid.copy() & self.known
+
+
+# Discrete state layout of LegEdgeTracker: tracker memory, then the held outputs.
+_LAST, _BEFORE, _KNOWN, _FRESH, _EDGES, _VALID, _UNC = (
+    slice(0, 36), slice(36, 72), slice(72, 78), slice(78, 84), slice(84, 120), slice(120, 126), slice(126, 138))
+
+
+def _tracker_state(core: LegEdgeTrackerCore, result: TrackResult | None) -> np.ndarray:
+    x = np.zeros(138)
+    x[_LAST] = np.nan_to_num(core.last).ravel()
+    x[_BEFORE] = np.nan_to_num(core.before).ravel()
+    x[_KNOWN] = core.known
+    x[_FRESH] = core.fresh
+    if result is not None:
+        x[_EDGES] = result.edges.ravel()
+        x[_VALID] = result.valid
+        x[_UNC] = result.uncertainty.ravel()
+    return x
+
+
+def _load_tracker_state(core: LegEdgeTrackerCore, x: np.ndarray) -> None:
+    core.last = x[_LAST].reshape(6, 2, 3).copy()
+    core.before = x[_BEFORE].reshape(6, 2, 3).copy()
+    core.known = x[_KNOWN] > 0.5
+    core.fresh = x[_FRESH] > 0.5
+
+
+def _make_leaf_system():
+    from pydrake.systems.framework import BasicVector, LeafSystem
+    from pydrake.systems.sensors import ImageRgba8U
+    from pydrake.common.value import Value
+
+    class LegEdgeTracker(LeafSystem):
+        """Colour image -> leg_edges (36), leg_visibility (6), leg_edge_uncertainty (12, rad), sampled at rate_hz.
+
+        The image is read (hence rendered) only at the periodic update; outputs hold the last frame's
+        result, so the system is a drop-in for LegCamera (docs/interfaces.md). Edges: eq. (15)-(16)
+        of the 2006 paper, measured; uncertainty: 1-sigma rotation of each h^e from the fit residuals.
+
+        Args:
+            geometry, camera: the robot and camera models (A_i and the intrinsics are known).
+            settings: TrackerSettings.
+            rate_hz: frame rate of the camera.
+            start_pose: X_WE at which tracking starts (exact edges at that pose).
+        """
+
+        def __init__(self, geometry, camera, settings: TrackerSettings, rate_hz: float, start_pose: Pose):
+            super().__init__()
+            self._core = LegEdgeTrackerCore(geometry, camera, settings)
+            self._core.reset(start_pose)
+            self._image = self.DeclareAbstractInputPort("color_image", Value(ImageRgba8U(camera.width, camera.height)))
+            self._state = self.DeclareDiscreteState(self._initial_state(start_pose))
+            self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate_hz, 0.0, self._on_frame)
+            self.DeclareVectorOutputPort("leg_edges", 36, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[_EDGES]), {self.xd_ticket()})
+            self.DeclareVectorOutputPort("leg_visibility", 6, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[_VALID]), {self.xd_ticket()})
+            self.DeclareVectorOutputPort("leg_edge_uncertainty", 12, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[_UNC]), {self.xd_ticket()})
+            self.frames = 0
+
+        def _initial_state(self, X_WE: Pose) -> np.ndarray:
+            core = LegEdgeTrackerCore(self._core.geometry, self._core.camera, self._core.settings)
+            core.reset(X_WE)
+            known = core.known
+            start = TrackResult(np.where(known[:, None, None], np.nan_to_num(core.last), 0.0), known, np.zeros((6, 2)), np.zeros((6, 2), int))
+            return _tracker_state(core, start)
+
+        def initialize(self, context, X_WE: Pose) -> None:
+            """Reset the tracker memory and held outputs to the exact edges at X_WE."""
+            context.get_mutable_discrete_state(self._state).SetFromVector(self._initial_state(X_WE))
+
+        def _on_frame(self, context, discrete_state):
+            image = self._image.Eval(context)
+            _load_tracker_state(self._core, context.get_discrete_state(self._state).value())
+            result = self._core.track(image.data)
+            discrete_state.get_mutable_vector(self._state).SetFromVector(_tracker_state(self._core, result))
+            self.frames += 1
+
+    return LegEdgeTracker
+
+
+def __getattr__(name):  # LegEdgeTracker is built on first use so importing this module stays Drake-free
+    if name == "LegEdgeTracker":
+        cls = _make_leaf_system()
+        globals()["LegEdgeTracker"] = cls
+        return cls
+    raise AttributeError(name)
