@@ -1,0 +1,453 @@
+"""Vision-based calibration of the base attachment points ^cA_i (2006 paper, Section V; 2005 paper).
+
+Data: the two edges h^e1, h^e2 of every leg (eq. 15-16) in n_c configurations and the encoder
+leg lengths q. Estimators, each returning ^cA_i with a per-point covariance:
+
+- `estimate_linear`: eq. (37)-(39), per leg, h^e . A_i = -R stacked over the configurations; no prior
+  on the geometry nor on the camera pose. Identifies ^cA_i only.
+- `estimate_refined`: maximum likelihood (least squares on both tangent components of every
+  edge, residuals weighted by the noise of Section VI-A) of a bundle adjustment with the encoder
+  lengths and a rigid platform. Parameters: ^cA_i (18), platform points ^eB_i (18), joint offsets
+  dq_i (6, true length = q_i + dq_i) and the platform poses X_CE_j. Gauge: the platform frame E is
+  not observable (X_CE_j G, G^-1 ^eB_i give the same images); it is fixed by X_CE_0 = identity
+  (E = C in the first configuration). The base frame W is not observable either (the camera sees
+  only the A_i of the base): the camera-to-base pose is reported for W defined as the frame in
+  which the estimated A_i best fit the nominal design (`camera_to_base_from_design`).
+- `crlb_linear`, `crlb_refined`: Cramer-Rao bounds of the two parameterizations (leg directions
+  free per configuration, resp. the bundle above) for Gaussian noise of the same covariance as the
+  model of Section VI-A: sigma^2 = amplitude^2 / 9 per tangent component (axis uniform on S^2 gives
+  E[(a x h)(a x h)^T] = (I - h h^T)/3, angle uniform gives E[theta^2] = amplitude^2/3). The real noise
+  has bounded support, where the regular CRLB does not apply; the Gaussian bound is the covariance
+  of the best linear unbiased (least-squares) estimator of the linearized problem.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.camera import CameraModel, observe_legs
+from models.errors import CalibrationError, KinematicsError
+from models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics, pose_with_equal_legs
+from models.lines import cylinder_edges, direction_from_edges, plucker_from_point_direction
+from models.noise import random_rotvecs
+from models.pose import Pose
+from models.so3 import rotation_from_rotvec, unit
+
+METHODS = ("linear", "refined")
+ENCODER_STD_M = 1e-6  # weight of the encoder lengths in the bundle (m): practically a constraint
+
+
+# ---------------------------------------------------------------------------------------------
+# The 64 extremal configurations (Section VI-C) and the kinematic measurement path
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CalibrationProblem:
+    """The assembled, fully visible extremal configurations of one robot and camera.
+
+    X_WE: platform poses (forward kinematics); q: (n, 6) encoder lengths; labels: which legs are at
+    the upper limit ("010011" = legs 1, 4, 5 long); skipped: [(label, reason)] not used.
+    """
+
+    geometry: HexapodGeometry
+    camera: CameraModel
+    X_WE: tuple
+    q: np.ndarray
+    labels: tuple
+    skipped: tuple = ()
+    exact_edges: np.ndarray = field(default=None, repr=False)  # (n, 6, 2, 3)
+
+    @property
+    def n(self) -> int:
+        return len(self.X_WE)
+
+    @property
+    def p_CA_true(self) -> np.ndarray:
+        return self.camera.X_CW.apply(self.geometry.p_WA)
+
+
+def extremal_leg_lengths(geometry: HexapodGeometry) -> list[tuple[str, np.ndarray]]:
+    """The 2^6 = 64 leg-length vectors with each leg at stroke_min or stroke_max (Section VI-C)."""
+    out = []
+    for bits in itertools.product((0, 1), repeat=6):
+        label = "".join(str(b) for b in bits)
+        out.append((label, np.where(np.array(bits) == 1, geometry.stroke_max, geometry.stroke_min)))
+    return out
+
+
+def assemble(geometry: HexapodGeometry, q: np.ndarray) -> Pose:
+    """Forward kinematics of leg lengths q from a few seeds (home, mid-stroke, full stroke)."""
+    seeds = [geometry.home_pose(), pose_with_equal_legs(geometry, geometry.q_median),
+             pose_with_equal_legs(geometry, geometry.stroke_max)]
+    last = None
+    for seed in seeds:
+        try:
+            X = forward_kinematics(geometry, q, seed=seed).X_WE
+        except KinematicsError as exc:
+            last = exc
+            continue
+        if X.p[2] > 0:  # the platform above the base (not the mirror assembly)
+            return X
+    raise KinematicsError(f"cannot be assembled: {last}")
+
+
+def extremal_configurations(geometry: HexapodGeometry, camera: CameraModel) -> CalibrationProblem:
+    """Solve FK for the 64 extremal configurations; keep those assembled with all six legs visible."""
+    poses, qs, labels, skipped, edges = [], [], [], [], []
+    for label, q in extremal_leg_lengths(geometry):
+        try:
+            X = assemble(geometry, q)
+        except KinematicsError as exc:
+            skipped.append((label, str(exc)))
+            continue
+        obs = observe_legs(geometry, camera, X)
+        if not obs.visible.all():
+            skipped.append((label, f"legs {np.flatnonzero(~obs.visible).tolist()} not visible"))
+            continue
+        poses.append(X)
+        qs.append(inverse_kinematics(geometry, X)[0])
+        labels.append(label)
+        edges.append(obs.edges)
+    if len(poses) < 2:
+        raise CalibrationError(f"only {len(poses)} extremal configuration(s) usable; eq. (39) needs two")
+    return CalibrationProblem(geometry, camera, tuple(poses), np.array(qs), tuple(labels), tuple(skipped),
+                              np.array(edges))
+
+
+def kinematic_edges(problem: CalibrationProblem, amplitude_rad: float, rng: np.random.Generator | None) -> np.ndarray:
+    """Measured edges (n, 6, 2, 3) of all configurations, in order, with one generator.
+
+    Identical (same draws, same rotations) to calling models.measurement.measure_leg_edges on each
+    configuration in turn with `rng` (all legs are visible), but vectorized.
+    """
+    if amplitude_rad == 0.0:
+        return problem.exact_edges.copy()
+    rotvecs = np.stack([random_rotvecs(rng, 12, amplitude_rad) for _ in range(problem.n)])
+    R = rotation_from_rotvec(rotvecs.reshape(-1, 3))
+    flat = problem.exact_edges.reshape(-1, 3)
+    return np.einsum("nij,nj->ni", R, flat).reshape(problem.exact_edges.shape)
+
+
+def noise_sigma(amplitude_rad: float) -> float:
+    """Standard deviation per tangent component of the noise of Section VI-A: amplitude / 3."""
+    return amplitude_rad / 3.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Estimates
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class CalibrationEstimate:
+    """^cA_i (6, 3) with covariance (6, 3, 3) and whatever else the method identifies."""
+
+    method: str
+    p_CA: np.ndarray
+    p_CA_cov: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def p_CA_std(self) -> np.ndarray:
+        return np.sqrt(np.maximum(np.diagonal(self.p_CA_cov, axis1=-2, axis2=-1), 0.0))
+
+
+def estimate_linear_batch(edges: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (39) for every leg: least squares of h^e . A_i = -R over the configurations.
+
+    edges: (..., n, 6, 2, 3). Returns p_CA (..., 6, 3) and covariances (..., 6, 3, 3) from the
+    residual variance (no prior on the noise either).
+    """
+    H = np.moveaxis(edges, -3, -4)  # (..., 6, n, 2, 3)
+    H = H.reshape(H.shape[:-3] + (-1, 3))  # (..., 6, 2n, 3)
+    HtH = np.einsum("...mk,...ml->...kl", H, H)
+    rhs = -radius * H.sum(axis=-2)
+    A = np.linalg.solve(HtH, rhs[..., None])[..., 0]
+    res = np.einsum("...mk,...k->...m", H, A) + radius
+    dof = H.shape[-2] - 3
+    s2 = np.sum(res**2, axis=-1) / dof
+    cov = s2[..., None, None] * np.linalg.inv(HtH)
+    return A, cov
+
+
+def estimate_linear(edges: np.ndarray, radius: float) -> CalibrationEstimate:
+    """Eq. (39), one data set: edges (n, 6, 2, 3) -> CalibrationEstimate."""
+    rank = np.linalg.matrix_rank(np.moveaxis(edges, 1, 0).reshape(6, -1, 3))
+    if np.any(rank < 3):
+        raise CalibrationError("eq. (39) is singular: a leg has the same direction in every configuration")
+    A, cov = estimate_linear_batch(edges, radius)
+    return CalibrationEstimate("linear", A, cov)
+
+
+# ---------------------------------------------------------------------------------------------
+# Least-squares machinery: global parameters + per-configuration parameters (Schur complement)
+# ---------------------------------------------------------------------------------------------
+
+
+def tangent_basis(v: np.ndarray) -> np.ndarray:
+    """Orthonormal basis (..., 3, 2) of the plane orthogonal to the unit vectors v (..., 3)."""
+    a = np.where(np.abs(v[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    t1 = unit(np.cross(v, a))
+    t2 = np.cross(v, t1)
+    return np.stack([t1, t2], axis=-1)
+
+
+def predicted_edges(p_CA: np.ndarray, u_C: np.ndarray, radius: float) -> np.ndarray:
+    """Eq. (15)-(16) for axes through p_CA (..., 3) along u_C (..., 3): edges (..., 2, 3)."""
+    u, h_dir, h = plucker_from_point_direction(p_CA, u_C)
+    e1, e2 = cylinder_edges(u, h_dir, h, radius)
+    return np.stack([e1, e2], axis=-2)
+
+
+class _BundleModel:
+    """Refined parameterization: globals (A 18, B 18, dq 6), per configuration (dt 3, dw 3)."""
+
+    n_global = 42
+    n_local = 6
+
+    def __init__(self, edges, q, radius, sigma, encoder_std=ENCODER_STD_M):
+        self.T = tangent_basis(edges)  # (n, 6, 2, 3, 2)
+        self.q, self.radius = q, radius
+        self.w_edge, self.w_enc = 1.0 / sigma, 1.0 / encoder_std
+
+    @staticmethod
+    def unpack(x):
+        return x[:18].reshape(6, 3), x[18:36].reshape(6, 3), x[36:42]
+
+    def residual(self, x, R, t):
+        A, B, dq = self.unpack(x)
+        d = np.einsum("nij,kj->nki", R, B) + t[:, None, :] - A[None]
+        L = np.linalg.norm(d, axis=-1)
+        e = predicted_edges(np.broadcast_to(A, d.shape), d / L[..., None], self.radius)
+        r_edge = np.einsum("nkeca,nkec->nkea", self.T, e).reshape(len(R), -1) * self.w_edge
+        r_enc = (L - self.q - dq) * self.w_enc
+        return np.concatenate([r_edge, r_enc], axis=1)
+
+    @staticmethod
+    def move_global(x, dx):
+        return x + dx
+
+    @staticmethod
+    def move_local(R, t, dl):
+        return rotation_from_rotvec(dl[:, 3:]) @ R, t + dl[:, :3]
+
+
+class _PerLegModel:
+    """Linear parameterization (eq. 37-39 model): globals A (18), per configuration 6 free leg directions (12)."""
+
+    n_global = 18
+    n_local = 12
+
+    def __init__(self, edges, radius, sigma):
+        self.T = tangent_basis(edges)
+        self.radius, self.w_edge = radius, 1.0 / sigma
+
+    def residual(self, x, U, _unused):
+        A = x.reshape(6, 3)
+        e = predicted_edges(np.broadcast_to(A, U.shape), U, self.radius)
+        return np.einsum("nkeca,nkec->nkea", self.T, e).reshape(len(U), -1) * self.w_edge
+
+    @staticmethod
+    def move_global(x, dx):
+        return x + dx
+
+    @staticmethod
+    def move_local(U, unused, dl):
+        Tu = tangent_basis(U)  # (n, 6, 3, 2)
+        return unit(U + np.einsum("nkca,nka->nkc", Tu, dl.reshape(len(U), 6, 2))), unused
+
+
+def _jacobians(model, x, Lp, Lq, eps=1e-7):
+    """Central differences: J_g (n, m, P) and J_l (n, m, L); local columns perturbed in all configurations at once."""
+    n = len(Lp)
+    cols = []
+    for k in range(model.n_global):
+        dx = np.zeros_like(x)
+        dx[k] = eps
+        cols.append((model.residual(model.move_global(x, dx), Lp, Lq)
+                     - model.residual(model.move_global(x, -dx), Lp, Lq)) / (2 * eps))
+    J_g = np.stack(cols, axis=-1)
+    cols = []
+    for k in range(model.n_local):
+        dl = np.zeros((n, model.n_local))
+        dl[:, k] = eps
+        plus = model.residual(x, *model.move_local(Lp, Lq, dl))
+        minus = model.residual(x, *model.move_local(Lp, Lq, -dl))
+        cols.append((plus - minus) / (2 * eps))
+    J_l = np.stack(cols, axis=-1)
+    return J_g, J_l
+
+
+def _normal_blocks(J_g, J_l, r, fixed):
+    J_l = J_l.copy()
+    J_l[fixed] = 0.0
+    U = np.einsum("nmp,nmq->pq", J_g, J_g)
+    V = np.einsum("nma,nmb->nab", J_l, J_l)
+    W = np.einsum("nmp,nma->npa", J_g, J_l)
+    return U, V, W, np.einsum("nmp,nm->p", J_g, r), np.einsum("nma,nm->na", J_l, r)
+
+
+def _schur(U, V, W, fixed, lam=0.0):
+    """S = U - sum_j W_j V_j^-1 W_j^T (with Levenberg-Marquardt damping lam) and V^-1."""
+    Ud = U + lam * np.diag(np.diag(U))
+    Vd = V + lam * np.einsum("nab,ab->nab", V, np.eye(V.shape[-1]))
+    Vd[fixed] = np.eye(V.shape[-1])
+    Vinv = np.linalg.inv(Vd)
+    Vinv[fixed] = 0.0
+    S = Ud - np.einsum("npa,nab,nqb->pq", W, Vinv, W)
+    return S, Vinv
+
+
+def _levenberg_marquardt(model, x, Lp, Lq, fixed, max_iterations=50, tol=1e-12):
+    r = model.residual(x, Lp, Lq)
+    cost = float(np.sum(r**2))
+    lam, it = 1e-4, 0
+    for it in range(1, max_iterations + 1):
+        J_g, J_l = _jacobians(model, x, Lp, Lq)
+        U, V, W, gg, gl = _normal_blocks(J_g, J_l, r, fixed)
+        improved = False
+        while lam < 1e10:
+            S, Vinv = _schur(U, V, W, fixed, lam)
+            dg = np.linalg.solve(S, -gg + np.einsum("npa,nab,nb->p", W, Vinv, gl))
+            dl = -np.einsum("nab,nb->na", Vinv, gl + np.einsum("npa,p->na", W, dg))
+            x_new = model.move_global(x, dg)
+            Lp_new, Lq_new = model.move_local(Lp, Lq, dl)
+            r_new = model.residual(x_new, Lp_new, Lq_new)
+            cost_new = float(np.sum(r_new**2))
+            if cost_new <= cost:
+                improved = True
+                break
+            lam *= 10.0
+        if not improved:
+            break
+        drop = cost - cost_new
+        x, Lp, Lq, r, cost = x_new, Lp_new, Lq_new, r_new, cost_new
+        lam = max(lam / 10.0, 1e-9)
+        if drop <= tol * max(cost, 1e-30) or np.max(np.abs(dg)) < 1e-14:
+            break
+    J_g, J_l = _jacobians(model, x, Lp, Lq)
+    U, V, W, _, _ = _normal_blocks(J_g, J_l, r, fixed)
+    S, _ = _schur(U, V, W, fixed)
+    return x, Lp, Lq, cost, it, S
+
+
+def _global_covariance(S, block=slice(0, 18)):
+    """(6, 3, 3) covariance of the A_i from the Schur complement S (information of the globals)."""
+    cov = np.linalg.inv(S)[block, block]
+    return np.stack([cov[3 * i:3 * i + 3, 3 * i:3 * i + 3] for i in range(6)])
+
+
+def rigid_fit(P: np.ndarray, Q: np.ndarray) -> Pose:
+    """Least-squares rigid transform X with Q ~ X P (Kabsch/Umeyama without scale)."""
+    cp, cq = P.mean(axis=0), Q.mean(axis=0)
+    Uu, _, Vt = np.linalg.svd((Q - cq).T @ (P - cp))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Uu @ Vt))])
+    R = Uu @ D @ Vt
+    return Pose(R, cq - R @ cp)
+
+
+def camera_to_base_from_design(p_CA: np.ndarray, p_WA_design: np.ndarray) -> Pose:
+    """X_CW with W the frame in which the estimated A_i best fit the nominal design (the gauge of W)."""
+    return rigid_fit(p_WA_design, p_CA)
+
+
+def _initial_bundle(edges, q, p_CA):
+    """Start of the bundle from the linear A_i: B_ij = A_i + q_ij u_ij (eq. 17), E = C at config 0."""
+    u = direction_from_edges(edges[..., 0, :], edges[..., 1, :])
+    p_CB = p_CA[None] + q[..., None] * u
+    B = p_CB[0]
+    poses = [rigid_fit(B, p_CB[j]) for j in range(len(q))]
+    R = np.stack([X.R for X in poses])
+    t = np.stack([X.p for X in poses])
+    R[0], t[0] = np.eye(3), np.zeros(3)
+    return np.concatenate([p_CA.ravel(), B.ravel(), np.zeros(6)]), R, t
+
+
+def estimate_refined(edges: np.ndarray, q: np.ndarray, radius: float, amplitude_rad: float,
+                     initial: CalibrationEstimate | None = None, p_WA_design: np.ndarray | None = None,
+                     max_iterations: int = 50) -> CalibrationEstimate:
+    """Maximum-likelihood bundle adjustment (see the module docstring), started from eq. (39).
+
+    edges (n, 6, 2, 3), q (n, 6) encoder lengths. The covariance is (J^T J)^-1 of the weighted
+    problem scaled by the a-posteriori variance factor.
+    """
+    initial = initial or estimate_linear(edges, radius)
+    sigma = max(noise_sigma(amplitude_rad), 1e-9)
+    model = _BundleModel(edges, q, radius, sigma)
+    x, R, t = _initial_bundle(edges, q, initial.p_CA)
+    fixed = np.zeros(len(q), dtype=bool)
+    fixed[0] = True
+    x, R, t, cost, iterations, S = _levenberg_marquardt(model, x, R, t, fixed, max_iterations)
+    n_res = edges.shape[0] * 30
+    dof = n_res - (model.n_global + model.n_local * (len(q) - 1))
+    factor = cost / dof
+    A, B, dq = model.unpack(x)
+    extra = {"p_EB_gauge_config0": B, "joint_offsets": dq, "iterations": iterations,
+             "variance_factor": factor, "initial_p_CA": initial.p_CA}
+    if p_WA_design is not None:
+        X_CW = camera_to_base_from_design(A, p_WA_design)
+        extra["X_CW"] = {"R": X_CW.R, "p": X_CW.p}
+    return CalibrationEstimate("refined", A.copy(), _global_covariance(S) * factor, extra)
+
+
+def estimate(method: str, edges, q, radius, amplitude_rad, p_WA_design=None) -> CalibrationEstimate:
+    if method == "linear":
+        return estimate_linear(edges, radius)
+    if method == "refined":
+        return estimate_refined(edges, q, radius, amplitude_rad, p_WA_design=p_WA_design)
+    raise CalibrationError(f"unknown calibration method {method!r} (known: {', '.join(METHODS)})")
+
+
+# ---------------------------------------------------------------------------------------------
+# Cramer-Rao lower bounds
+# ---------------------------------------------------------------------------------------------
+
+
+def crlb_refined(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarray:
+    """CRLB (6, 3, 3) of ^cA_i for the bundle parameterization at the true parameters."""
+    if amplitude_rad == 0.0:
+        return np.zeros((6, 3, 3))
+    g, X_CW = problem.geometry, problem.camera.X_CW
+    X_CE = [X_CW @ X for X in problem.X_WE]
+    p_CA = problem.p_CA_true
+    # Express everything with E := C at configuration 0: B in that frame, poses relative to it.
+    B = X_CE[0].apply(g.p_EB)
+    rel = [X @ X_CE[0].inverse() for X in X_CE]
+    R = np.stack([X.R for X in rel])
+    t = np.stack([X.p for X in rel])
+    model = _BundleModel(problem.exact_edges, problem.q, g.leg_radius, noise_sigma(amplitude_rad))
+    x = np.concatenate([p_CA.ravel(), B.ravel(), np.zeros(6)])
+    fixed = np.zeros(problem.n, dtype=bool)
+    fixed[0] = True
+    r = model.residual(x, R, t)
+    J_g, J_l = _jacobians(model, x, R, t)
+    U, V, W, _, _ = _normal_blocks(J_g, J_l, r, fixed)
+    S, _ = _schur(U, V, W, fixed)
+    return _global_covariance(S)
+
+
+def crlb_linear(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarray:
+    """CRLB (6, 3, 3) of ^cA_i when each leg's direction is free in each configuration (eq. 37-39 model)."""
+    if amplitude_rad == 0.0:
+        return np.zeros((6, 3, 3))
+    model = _PerLegModel(problem.exact_edges, problem.geometry.leg_radius, noise_sigma(amplitude_rad))
+    U_C = np.stack([problem.camera.X_CW.rotate(inverse_kinematics(problem.geometry, X)[1]) for X in problem.X_WE])
+    x = problem.p_CA_true.ravel()
+    fixed = np.zeros(problem.n, dtype=bool)
+    r = model.residual(x, U_C, None)
+    J_g, J_l = _jacobians(model, x, U_C, None)
+    U, V, W, _, _ = _normal_blocks(J_g, J_l, r, fixed)
+    S, _ = _schur(U, V, W, fixed)
+    return _global_covariance(S)
+
+
+def crlb(method: str, problem: CalibrationProblem, amplitude_rad: float) -> np.ndarray:
+    return crlb_linear(problem, amplitude_rad) if method == "linear" else crlb_refined(problem, amplitude_rad)
+
+
+def rms_point_error_bound(cov: np.ndarray) -> float:
+    """sqrt(mean_i trace(cov_i)): the RMS of ||A_i_hat - A_i|| an estimator with covariance cov reaches."""
+    return float(np.sqrt(np.mean(np.trace(cov, axis1=-2, axis2=-1))))
