@@ -11,6 +11,7 @@ actuation (diagrams/actuation.py) and returns an `ActuatedHexapod` (docs/interfa
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -259,3 +260,75 @@ def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAU
 
 def _model_instance(plant, parts):
     return parts["prismatic_joints"][0].model_instance()
+
+
+@dataclass
+class PlantRun:
+    """Samples of a bare-plant run (`run_bare_plant`): one row per sample time."""
+
+    times: np.ndarray  # (n,)
+    leg_lengths: np.ndarray  # (n, 6) measured q
+    targets: np.ndarray  # (n, 6) integrated, clamped target
+    constraint_violation: np.ndarray  # (n,) max_i ||tip - B_i|| (m)
+    platform_poses: list  # n Pose X_WE
+    wall_time_s: float  # time spent in AdvanceTo
+    time_step: float
+
+
+def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: Pose | None = None,
+                   sample_period: float | None = None) -> PlantRun:
+    """Plant + actuation alone under a constant leg velocity command (m/s), from X_WE0 (default home).
+
+    Samples every `sample_period` s (default: the plant step); with sample_period >= duration the
+    run is a single AdvanceTo, which is what the real-time factor should time.
+    """
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    source = builder.AddSystem(ConstantVectorSource(np.asarray(leg_velocity, dtype=float).reshape(6)))
+    builder.Connect(source.get_output_port(), hexapod.command_input)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    hexapod.set_initial_pose(context, X_WE0 if X_WE0 is not None else cfg.geometry.home_pose())
+    simulator.Initialize()
+    dt = float(cfg.raw["simulation"]["time_step"])
+    period = dt if sample_period is None else min(float(sample_period), duration)
+    n = max(1, int(round(duration / period)))
+    actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
+    rows = {"t": [], "q": [], "target": [], "violation": [], "pose": []}
+
+    def sample():
+        rows["t"].append(context.get_time())
+        rows["q"].append(hexapod.leg_lengths(context))
+        rows["target"].append(hexapod.actuation.target(actuation_context))
+        rows["violation"].append(hexapod.constraint_violation(context))
+        rows["pose"].append(hexapod.platform_pose(context))
+
+    sample()
+    wall = 0.0
+    for k in range(1, n + 1):
+        start = time.perf_counter()
+        simulator.AdvanceTo(min(k * period, duration))
+        wall += time.perf_counter() - start
+        sample()
+    return PlantRun(np.array(rows["t"]), np.array(rows["q"]), np.array(rows["target"]),
+                    np.array(rows["violation"]), rows["pose"], wall, dt)
+
+
+def benchmark_bare_plant(cfg, duration: float = 10.0) -> dict:
+    """Real-time factor of the bare plant (plant + actuation, zero command) holding the home pose."""
+    run = run_bare_plant(cfg, np.zeros(6), duration, sample_period=duration)
+    steps = int(round(duration / run.time_step))
+    return {
+        "duration_s": float(duration),
+        "time_step_s": run.time_step,
+        "wall_time_s": run.wall_time_s,
+        "real_time_factor": float(duration / run.wall_time_s),
+        "time_per_step_ms": 1e3 * run.wall_time_s / steps,
+        "final_constraint_violation_m": float(run.constraint_violation[-1]),
+        "final_leg_error_m": float(np.max(np.abs(run.leg_lengths[-1] - run.targets[-1]))),
+    }
