@@ -1,0 +1,81 @@
+"""`LegCamera`: the camera's line measurement of the six legs, sampled at the camera rate.
+
+A thin Drake shell over `models.measurement.measure_leg_edges` (eq. 15-16 of the 2006 paper plus
+the noise model of Section VI-A), so the Drake path and the kinematic path of the calibration use
+the same function and the same random stream.
+"""
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from models.camera import CameraModel
+from models.errors import ConfigError
+from models.hexapod import HexapodGeometry
+from models.measurement import measure_leg_edges
+from models.pose import Pose
+
+
+class LegCamera(LeafSystem):
+    """Samples the two edge lines of each leg cylinder (eq. 15-16) at `rate_hz`, with noise.
+
+    Args:
+        geometry: the hexapod (attachment points, leg radius).
+        camera: intrinsics and pose X_WC (W = base = Drake world).
+        noise_deg: maximal rotation angle of each edge's unit vector (Section VI-A), degrees.
+        rate_hz: sampling rate; the measurement is held between samples.
+        seed: seed of the noise Generator, reset at each simulator initialization.
+        platform_body_index: index of the platform body E in the `body_poses` input.
+
+    Input `body_poses` (the plant's list of X_WB). Outputs, all held discrete state:
+    `leg_edges` (36: leg i, edge j, 3 components of the normalized h^e in C; zeros where not
+    visible), `leg_edges_pixels` (36: the same lines l in pixels, (l0, l1) unit) and
+    `leg_visibility` (6: 1.0 visible, 0.0 not). The first sample is taken at initialization.
+    """
+
+    def __init__(self, geometry: HexapodGeometry, camera: CameraModel, noise_deg: float,
+                 rate_hz: float, seed: int, platform_body_index):
+        super().__init__()
+        if not (np.isfinite(noise_deg) and noise_deg >= 0):
+            raise ConfigError(f"camera noise must be a non-negative angle in degrees, got {noise_deg}")
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise ConfigError(f"camera rate must be positive, got {rate_hz} Hz")
+        self._geometry = geometry
+        self._camera = camera
+        self._amplitude = float(np.deg2rad(noise_deg))
+        self._seed = int(seed)
+        self._rng = np.random.default_rng(self._seed)
+        self._body = int(platform_body_index)
+        self.period = 1.0 / float(rate_hz)
+        self._poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._edges_index = self.DeclareDiscreteState(36)
+        self._pixels_index = self.DeclareDiscreteState(36)
+        self._visibility_index = self.DeclareDiscreteState(6)
+        self.DeclareStateOutputPort("leg_edges", self._edges_index)
+        self.DeclareStateOutputPort("leg_edges_pixels", self._pixels_index)
+        self.DeclareStateOutputPort("leg_visibility", self._visibility_index)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        # Samples at 0 (initialization), then period, 2 period, ... (offset 0 would sample t = 0 twice).
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period, self._sample)
+
+    def measure(self, X_WE: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(edges (6,2,3), pixel lines (6,2,3), visible (6,)) at X_WE; zeros where not visible."""
+        obs = measure_leg_edges(self._geometry, self._camera, X_WE, self._amplitude, self._rng)
+        edges = np.where(obs.visible[:, None, None], obs.edges, 0.0)
+        pixels = np.zeros_like(edges)
+        if obs.visible.any():
+            pixels[obs.visible] = self._camera.line_to_pixels(edges[obs.visible])
+        return edges, pixels, obs.visible
+
+    def _initialize(self, context, discrete_state):
+        self._rng = np.random.default_rng(self._seed)
+        return self._sample(context, discrete_state)
+
+    def _sample(self, context, discrete_state):
+        X = self._poses_port.Eval(context)[self._body]
+        edges, pixels, visible = self.measure(Pose(X.rotation().matrix(), X.translation()))
+        discrete_state.set_value(self._edges_index, edges.reshape(36))
+        discrete_state.set_value(self._pixels_index, pixels.reshape(36))
+        discrete_state.set_value(self._visibility_index, visible.astype(float))

@@ -1,0 +1,160 @@
+"""`LegServoController`: the leg-direction visual servo of the 2006 paper (eq. 20, 27, 29-32).
+
+The mathematics lives in models.vision_kinematics; this module only chooses the legs, keeps the
+last valid directions and holds the command between camera samples.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from models.errors import ConfigError, KinematicsError
+from models.hexapod import HexapodGeometry
+from models.vision_kinematics import (
+    adaptive_gain,
+    interaction_matrices_M,
+    interaction_matrices_N,
+    inverse_differential_kinematics,
+    leg_errors,
+    leg_velocity_command,
+    servo_twist,
+    stack_rows,
+)
+
+# Status codes of the `servo_status` output (first component).
+STATUS_OK = 0.0
+STATUS_TOO_FEW_LEGS = 1.0  # fewer than three valid servoed legs: safe stop
+STATUS_SINGULAR = 2.0  # N^T rank-deficient: safe stop
+
+
+@dataclass(frozen=True)
+class GainSchedule:
+    """Constant lambda of eq. (28), or ViSP's adaptive lambda(||E||) (models.vision_kinematics.adaptive_gain)."""
+
+    gain: float = 1.0
+    adaptive: bool = False
+    gain_zero: float = 4.0
+    gain_inf: float = 1.0
+    slope_zero: float = 30.0
+
+    def __call__(self, error_norm: float) -> float:
+        if not self.adaptive:
+            return self.gain
+        return float(adaptive_gain(error_norm, self.gain_zero, self.gain_inf, self.slope_zero))
+
+
+@dataclass(frozen=True)
+class ServoStep:
+    """One evaluation of the control law: q_dot (6), E (6, 3) (zeros off the servoed valid legs), tau_c (6), status, legs used, lambda."""
+
+    q_dot: np.ndarray
+    E: np.ndarray
+    tau_c: np.ndarray
+    status: float
+    legs_used: int
+    gain: float
+
+
+def check_leg_selection(legs) -> tuple[int, ...]:
+    """Distinct leg indices in 0..5, at least three (necessary condition 1 of the 2006 paper)."""
+    legs = tuple(int(i) for i in legs)
+    if len(set(legs)) != len(legs) or any(not 0 <= i <= 5 for i in legs):
+        raise ConfigError(f"legs: expected distinct leg indices in 0..5, got {list(legs)}")
+    if len(legs) < 3:
+        raise ConfigError(f"legs: at least three legs are needed to control the platform (necessary condition 1), got {list(legs)}")
+    return legs
+
+
+def servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule) -> ServoStep:
+    """Eq. (20), (27), (29)-(32) on the legs where `servoed` is True; every leg's u_i enters D_inv.
+
+    u_C, u_desired_C, p_CA: (6, 3); q: (6,) joint values (or q_med everywhere, the sensorless
+    variant of Section IV-C); servoed: (6,) bool, the selected legs with a valid measurement.
+    Fewer than three servoed legs, or a rank-deficient N^T, give a zero command and a status flag.
+    """
+    E = np.zeros((6, 3))
+    zero = np.zeros(6)
+    n = int(np.count_nonzero(servoed))
+    if n < 3:
+        return ServoStep(zero, E, zero, STATUS_TOO_FEW_LEGS, n, 0.0)
+    E[servoed] = leg_errors(u_C[servoed], u_desired_C[servoed])
+    M_T = interaction_matrices_M(u_C[servoed], p_CA[servoed], q[servoed])
+    N_T = stack_rows(interaction_matrices_N(M_T, u_desired_C[servoed]))
+    lam = gain(float(np.linalg.norm(E)))
+    try:
+        tau_c = servo_twist(N_T, E[servoed].reshape(-1), lam)
+    except KinematicsError:
+        return ServoStep(zero, E, zero, STATUS_SINGULAR, n, lam)
+    q_dot = leg_velocity_command(inverse_differential_kinematics(u_C, p_CA), tau_c)
+    return ServoStep(q_dot, E, tau_c, STATUS_OK, n, lam)
+
+
+class LegServoController(LeafSystem):
+    """The control law q_dot = -lambda D_inv (N^T)^+ E (eq. 32), sampled at the camera rate.
+
+    Args:
+        p_CA_estimate: (6, 3) estimate of the attachment points ^cA_i in C (true or calibrated).
+        geometry: the hexapod (q_med = (q_min + q_max)/2 for the sensorless variant).
+        gain: a GainSchedule (or a number: constant lambda).
+        legs: the servoed legs (at least three); the others are observed, not servoed, but their
+            u_i still enter D_inv.
+        use_joint_sensors: False uses q_med instead of q_i in eq. (27) (the `leg_lengths` input is
+            then ignored).
+        rate_hz: update rate (the camera's); the command is held between updates.
+        latency_s: the update happens latency_s after each camera sample (0 < latency < period),
+            so that it uses the sample taken at the same tick rather than the previous one.
+
+    Inputs `leg_directions` (18), `leg_validity` (6), `desired_leg_directions` (18), `leg_lengths`
+    (6). Outputs (held state): `leg_velocity_command` (6, m/s), `servo_error` (18 = E of eq. 20,
+    zeros for legs not servoed or not valid), `camera_twist` (6, tau_c of eq. 31) and
+    `servo_status` (3: status code, legs used, lambda). A leg whose measurement is invalid keeps
+    its last valid direction in D_inv (the desired one before any valid sample) and leaves E and N.
+    """
+
+    def __init__(self, p_CA_estimate, geometry: HexapodGeometry, gain=1.0, legs=range(6),
+                 use_joint_sensors: bool = True, rate_hz: float = 50.0, latency_s: float = 1e-3):
+        super().__init__()
+        self._p_CA = np.array(p_CA_estimate, dtype=float).reshape(6, 3)
+        if not np.all(np.isfinite(self._p_CA)):
+            raise ConfigError("p_CA_estimate must be six finite points")
+        self._gain = gain if isinstance(gain, GainSchedule) else GainSchedule(float(gain))
+        if not (np.isfinite(self._gain.gain) and self._gain.gain > 0):
+            raise ConfigError(f"gain must be positive, got {self._gain.gain}")
+        self._selected = np.zeros(6, dtype=bool)
+        self._selected[list(check_leg_selection(legs))] = True
+        self._use_joint_sensors = bool(use_joint_sensors)
+        self._q_med = np.full(6, geometry.q_median)
+        self.period = 1.0 / float(rate_hz)
+        if not 0.0 < latency_s < self.period:
+            raise ConfigError(f"controller latency must lie in (0, {self.period}) s, got {latency_s}")
+        self._directions_port = self.DeclareVectorInputPort("leg_directions", 18)
+        self._validity_port = self.DeclareVectorInputPort("leg_validity", 6)
+        self._desired_port = self.DeclareVectorInputPort("desired_leg_directions", 18)
+        self._lengths_port = self.DeclareVectorInputPort("leg_lengths", 6)
+        self._command_index = self.DeclareDiscreteState(6)
+        self._error_index = self.DeclareDiscreteState(18)
+        self._twist_index = self.DeclareDiscreteState(6)
+        self._status_index = self.DeclareDiscreteState(3)
+        self._last_u_index = self.DeclareDiscreteState(18)  # zeros = no valid sample yet
+        self.DeclareStateOutputPort("leg_velocity_command", self._command_index)
+        self.DeclareStateOutputPort("servo_error", self._error_index)
+        self.DeclareStateOutputPort("camera_twist", self._twist_index)
+        self.DeclareStateOutputPort("servo_status", self._status_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, latency_s, self._update)
+
+    def _update(self, context, discrete_state):
+        u = self._directions_port.Eval(context).reshape(6, 3)
+        valid = self._validity_port.Eval(context) > 0.5
+        u_d = self._desired_port.Eval(context).reshape(6, 3)
+        last = context.get_discrete_state(self._last_u_index).get_value().reshape(6, 3)
+        known = np.where(np.any(last != 0.0, axis=1)[:, None], last, u_d)
+        u_used = np.where(valid[:, None], u, known)
+        q = self._lengths_port.Eval(context) if self._use_joint_sensors else self._q_med
+        step = servo_step(u_used, u_d, q, self._p_CA, self._selected & valid, self._gain)
+        discrete_state.set_value(self._command_index, step.q_dot)
+        discrete_state.set_value(self._error_index, step.E.reshape(18))
+        discrete_state.set_value(self._twist_index, step.tau_c)
+        discrete_state.set_value(self._status_index, np.array([step.status, step.legs_used, step.gain]))
+        discrete_state.set_value(self._last_u_index, u_used.reshape(18))
