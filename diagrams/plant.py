@@ -35,7 +35,7 @@ PISTON_LENGTH = 0.26
 PISTON_RADIUS_RATIO = 0.55
 TUBE_COLOUR = (0.08, 0.10, 0.16, 1.0)
 PISTON_COLOUR = (0.55, 0.57, 0.60, 1.0)
-BASE_COLOUR = (0.35, 0.45, 0.60, 1.0)
+BASE_COLOUR = (0.80, 0.82, 0.86, 1.0)  # light: the dark tubes stand out in front of it too
 PLATFORM_COLOUR = (0.80, 0.35, 0.15, 1.0)
 
 # Light legs: tube and piston masses (kg). A heavier piston stiffens SAP's regularized ball
@@ -332,3 +332,49 @@ def benchmark_bare_plant(cfg, duration: float = 10.0) -> dict:
         "final_constraint_violation_m": float(run.constraint_violation[-1]),
         "final_leg_error_m": float(np.max(np.abs(run.leg_lengths[-1] - run.targets[-1]))),
     }
+
+
+def measure_actuation(cfg, speed: float = 0.02, duration: float = 5.0) -> dict:
+    """The figures of docs/plant.md: tracking, ball-constraint violation, FK agreement, first step.
+
+    Three runs: all legs at +`speed` from home; the legs driven linearly from the home to the goal
+    lengths in `duration`; the goal pose held with zero command (first-step jump, sag).
+    """
+    from models.hexapod import forward_kinematics
+    from models.so3 import rotation_angle_between
+
+    g = cfg.geometry
+    goal = cfg.goal_pose()
+    q_home, _ = inverse_kinematics(g, g.home_pose())
+    q_goal, _ = inverse_kinematics(g, goal)
+    runs = {
+        "constant_speed": run_bare_plant(cfg, np.full(6, speed), duration),
+        "home_to_goal": run_bare_plant(cfg, (q_goal - q_home) / duration, duration),
+        "hold_goal": run_bare_plant(cfg, np.zeros(6), min(duration, 2.0), X_WE0=goal),
+    }
+    out = {"speed_m_per_s": speed, "duration_s": duration, "time_step_s": runs["hold_goal"].time_step}
+    for name, run in runs.items():
+        position, angle, seed = 0.0, 0.0, run.platform_poses[0]
+        for q, X_plant in zip(run.leg_lengths[::10], run.platform_poses[::10]):
+            seed = forward_kinematics(g, q, seed=seed, check_stroke=False).X_WE
+            position = max(position, float(np.linalg.norm(seed.p - X_plant.p)))
+            angle = max(angle, rotation_angle_between(seed.R, X_plant.R))
+        out[name] = {
+            "max_leg_tracking_error_m": float(np.max(np.abs(run.leg_lengths - run.targets))),
+            "max_constraint_violation_m": float(run.constraint_violation.max()),
+            "max_fk_position_mismatch_m": position,
+            "max_fk_orientation_mismatch_deg": float(np.rad2deg(angle)),
+            "first_step_platform_displacement_m": float(np.linalg.norm(run.platform_poses[1].p - run.platform_poses[0].p)),
+            "leg_length_range_m": [float(run.leg_lengths.min()), float(run.leg_lengths.max())],
+        }
+    return out
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    from models.config import load_config
+
+    config = load_config(sys.argv[1] if len(sys.argv) > 1 else None)
+    print(json.dumps({"actuation": measure_actuation(config), "bare_plant": benchmark_bare_plant(config, 10.0)}, indent=1))
