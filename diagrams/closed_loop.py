@@ -1,0 +1,273 @@
+"""The closed loop of the 2006 paper as a Drake diagram, and the Section VI-B scenario.
+
+    plant --body_poses--> LegCamera --leg_edges--> LegDirectionEstimator --leg_directions--> LegServoController
+      ^                                                                                         | leg_velocity_command
+      +------------------------------ LegVelocityActuation <------------------------------------+
+
+`simulate_closed_loop` checks the scenario (stroke, singularity of N^T at the goal, visible legs),
+builds the diagram, runs it, samples every signal once per camera period and returns them with
+the summary of issue 3 (docs/simulate.md).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.errors import ConfigError, KinematicsError, VisibilityError
+from models.hexapod import inverse_kinematics, within_stroke
+from models.pose import Pose
+from models.so3 import rotation_angle_between
+from models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
+
+# N^T at the goal is called singular below this ratio of its extreme singular values.
+SINGULAR_RCOND = 1e-6
+# The controller updates this long after each camera sample (it uses the sample of the same tick).
+CONTROLLER_LATENCY_S = 1e-3
+# E^T E samples below this are at the floating-point floor and left out of the decay fit.
+FIT_FLOOR = 1e-24
+CAMERAS = ("geometric", "rendered")
+
+
+@dataclass
+class ClosedLoopResult:
+    """Signals sampled once per camera period (row k at times[k]) and the run's summary."""
+
+    times: np.ndarray  # (n,)
+    leg_error_sq: np.ndarray  # (n, 6) e_i^T e_i (eq. 20); 0 for legs not servoed
+    E_sq: np.ndarray  # (n,) E^T E
+    leg_lengths: np.ndarray  # (n, 6) encoders q
+    leg_velocity_command: np.ndarray  # (n, 6) q_dot of eq. (32)
+    platform_poses: list  # n Pose X_WE
+    summary: dict
+    signals: dict = field(default_factory=dict)  # every other logged port: name -> (n, size)
+    goal: Pose | None = None
+    start: Pose | None = None
+    u_desired_C: np.ndarray | None = None
+    meshcat_html: str | None = None
+
+
+def scenario_poses(cfg) -> tuple[Pose, Pose]:
+    """(start, goal) of Section VI-B: all legs at q_min, then the configured goal offset."""
+    start = cfg.geometry.home_pose()
+    return start, cfg.goal_pose(start)
+
+
+def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
+    """sigma_min / sigma_max of the stacked N^T (eq. 27, 29) at the goal, with the servoed legs."""
+    from systems.desired_leg_directions import desired_leg_directions
+
+    q, _ = inverse_kinematics(cfg.geometry, goal)
+    u_d = desired_leg_directions(cfg.geometry, cfg.camera, goal)
+    idx = list(legs)
+    N_T = stack_rows(interaction_matrices_N(interaction_matrices_M(u_d[idx], p_CA[idx], q[idx]), u_d[idx]))
+    s = np.linalg.svd(N_T, compute_uv=False)
+    return float(s[-1] / s[0])
+
+
+def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> float:
+    """Raise a LegvisionError naming the cause if the run cannot work; return N^T's rcond at the goal."""
+    from models.camera import observe_legs
+
+    g = cfg.geometry
+    for name, pose in (("start", start), ("goal", goal)):
+        q, _ = inverse_kinematics(g, pose)
+        if not within_stroke(g, q):
+            i = int(np.argmax(np.maximum(g.stroke_min - q, q - g.stroke_max)))
+            raise KinematicsError(
+                f"{name} pose is outside the workspace: leg {i} would need {q[i]:.4f} m, "
+                f"stroke [{g.stroke_min}, {g.stroke_max}] m"
+            )
+        seen = observe_legs(g, cfg.camera, pose).visible
+        n_seen = int(seen[list(legs)].sum())
+        if n_seen < 3:
+            raise VisibilityError(f"the camera sees only {n_seen} of the servoed legs {list(legs)} at the {name} pose (three needed)")
+    rcond = goal_conditioning(cfg, goal, legs, p_CA)
+    if rcond < SINGULAR_RCOND:
+        raise KinematicsError(
+            f"singular goal: the interaction matrix N^T of legs {list(legs)} is rank-deficient there "
+            f"(sigma_min/sigma_max = {rcond:.1e})"
+        )
+    return rcond
+
+
+def fitted_log_slope(times: np.ndarray, values: np.ndarray) -> float | None:
+    """Least-squares slope of log(values) against time (1/s), over samples above FIT_FLOOR."""
+    keep = np.isfinite(values) & (values > FIT_FLOOR)
+    if keep.sum() < 2:
+        return None
+    return float(np.polyfit(times[keep], np.log(values[keep]), 1)[0])
+
+
+def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=None, use_joint_sensors=None,
+                         seed=None, p_CA_estimate=None, camera="geometric", meshcat=None,
+                         goal: Pose | None = None, record_html: bool = False, progress: bool = False) -> ClosedLoopResult:
+    """Run the leg-direction servo (eq. 32) on the multibody hexapod; None = take it from cfg.
+
+    Args beyond docs/interfaces.md: goal (default cfg.goal_pose of the home pose), record_html
+    (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr).
+    """
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.plant import add_actuated_hexapod
+    from systems.desired_leg_directions import DesiredLegDirections
+    from systems.leg_camera import LegCamera
+    from systems.leg_direction_estimator import LegDirectionEstimator
+    from systems.leg_servo_controller import GainSchedule, LegServoController, check_leg_selection
+
+    ctrl_cfg = cfg.raw["controller"]
+    noise_deg = cfg.noise_deg if noise_deg is None else float(noise_deg)
+    duration = float(cfg.raw["scenario"]["duration"] if duration is None else duration)
+    gain = float(ctrl_cfg["gain"] if gain is None else gain)
+    legs = check_leg_selection(ctrl_cfg["legs"] if legs is None else legs)
+    use_joint_sensors = bool(ctrl_cfg["use_joint_sensors"] if use_joint_sensors is None else use_joint_sensors)
+    seed = cfg.seed if seed is None else int(seed)
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be positive, got {duration} s")
+    if not (np.isfinite(gain) and gain > 0):
+        raise ConfigError(f"gain must be positive, got {gain}")
+    if not (np.isfinite(noise_deg) and noise_deg >= 0):
+        raise ConfigError(f"noise must be a non-negative angle, got {noise_deg} deg")
+    if camera not in CAMERAS:
+        raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    g = cfg.geometry
+    true_p_CA = cfg.camera.X_CW.apply(g.p_WA)
+    p_CA = true_p_CA if p_CA_estimate is None else np.asarray(p_CA_estimate, dtype=float).reshape(6, 3)
+    start, default_goal = scenario_poses(cfg)
+    goal = default_goal if goal is None else goal
+    rcond = check_scenario(cfg, start, goal, legs, p_CA)
+    schedule = GainSchedule(gain, bool(ctrl_cfg["adaptive"]), float(ctrl_cfg["gain_zero"]),
+                            float(ctrl_cfg["gain_inf"]), float(ctrl_cfg["slope_zero"]))
+
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    if camera == "geometric":
+        rate = float(cfg.raw["camera"]["rate_hz"])
+        cam = builder.AddNamedSystem("leg_camera", LegCamera(g, cfg.camera, noise_deg, rate, seed, hexapod.platform_body_index))
+        builder.Connect(hexapod.body_poses_output, cam.GetInputPort("body_poses"))
+        edges_out, visibility_out = cam.GetOutputPort("leg_edges"), cam.GetOutputPort("leg_visibility")
+        extra_camera_outputs = {"leg_edges_pixels": cam.GetOutputPort("leg_edges_pixels")}
+    else:
+        try:
+            from diagrams.rendered_camera import add_rendered_leg_camera
+        except ImportError as exc:
+            raise ConfigError(f"--camera rendered needs diagrams/rendered_camera.py, which cannot be imported ({exc})") from None
+        rate = float(cfg.raw["camera"]["rendered_rate_hz"])
+        rendered = add_rendered_leg_camera(builder, hexapod, cfg, rate_hz=rate, start_pose=start)
+        edges_out, visibility_out = rendered.leg_edges_output, rendered.leg_visibility_output
+        extra_camera_outputs = {}
+    estimator = builder.AddNamedSystem("leg_direction_estimator", LegDirectionEstimator(g, cfg.camera))
+    desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
+    controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
+        p_CA, g, schedule, legs, use_joint_sensors, rate_hz=rate, latency_s=CONTROLLER_LATENCY_S))
+    builder.Connect(edges_out, estimator.GetInputPort("leg_edges"))
+    builder.Connect(visibility_out, estimator.GetInputPort("leg_visibility"))
+    builder.Connect(estimator.GetOutputPort("leg_directions"), controller.GetInputPort("leg_directions"))
+    builder.Connect(estimator.GetOutputPort("leg_validity"), controller.GetInputPort("leg_validity"))
+    builder.Connect(desired.GetOutputPort("desired_leg_directions"), controller.GetInputPort("desired_leg_directions"))
+    if use_joint_sensors:
+        builder.Connect(hexapod.leg_lengths_output, controller.GetInputPort("leg_lengths"))
+    builder.Connect(controller.GetOutputPort("leg_velocity_command"), hexapod.command_input)
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, hexapod.scene_graph, meshcat,
+                                                    MeshcatVisualizerParams(publish_period=1.0 / 30.0))
+    diagram = builder.Build()
+
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    hexapod.set_initial_pose(context, start)
+    logged = {"leg_edges": edges_out, "leg_visibility": visibility_out, **extra_camera_outputs,
+              "leg_directions": estimator.GetOutputPort("leg_directions"),
+              "leg_validity": estimator.GetOutputPort("leg_validity"),
+              **{name: controller.GetOutputPort(name) for name in
+                 ("leg_velocity_command", "servo_error", "camera_twist", "servo_status")},
+              "leg_lengths": hexapod.leg_lengths_output}
+    port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in logged.items()}
+    actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
+    period = 1.0 / rate
+    n = int(np.floor(duration / period + 1e-9)) + 1
+    rows = {name: np.empty((n, port.size())) for name, port in logged.items()}
+    times, poses = np.empty(n), []
+    violation, tracking = np.empty(n), np.empty(n)
+    if visualizer is not None and record_html:
+        visualizer.StartRecording()
+    simulator.Initialize()
+    wall = 0.0
+    for k in range(n):
+        start_wall = time.perf_counter()
+        # Read just after the controller's update of sample k (it happens CONTROLLER_LATENCY_S after).
+        simulator.AdvanceTo(k * period + 2 * CONTROLLER_LATENCY_S)
+        wall += time.perf_counter() - start_wall
+        times[k] = k * period
+        for name, port in logged.items():
+            rows[name][k] = port.Eval(port_contexts[name])
+        poses.append(hexapod.platform_pose(context))
+        violation[k] = hexapod.constraint_violation(context)
+        tracking[k] = np.max(np.abs(hexapod.actuation.target(actuation_context) - rows["leg_lengths"][k]))
+        if progress and (k % max(1, n // 10) == 0 or k == n - 1):
+            sys.stderr.write(f"\rsimulate: t = {times[k]:6.2f} / {duration:g} s")
+            sys.stderr.flush()
+    if progress:
+        sys.stderr.write("\n")
+    html = None
+    if visualizer is not None and record_html:
+        visualizer.StopRecording()
+        visualizer.PublishRecording()
+        html = meshcat.StaticHtml()
+
+    E = rows["servo_error"].reshape(n, 6, 3)
+    leg_error_sq = np.sum(E**2, axis=2)
+    E_sq = leg_error_sq.sum(axis=1)
+    result = ClosedLoopResult(times, leg_error_sq, E_sq, rows["leg_lengths"], rows["leg_velocity_command"], poses,
+                              {}, rows, goal, start, desired.u_desired_C, html)
+    result.signals["constraint_violation"] = violation
+    result.signals["actuation_tracking_error"] = tracking
+    result.summary = summarize(cfg, result, dict(
+        gain=gain, adaptive_gain=schedule.adaptive, noise_deg=noise_deg, duration_s=duration, legs=list(legs),
+        use_joint_sensors=use_joint_sensors, seed=seed, camera=camera, camera_rate_hz=rate,
+        calibrated_p_CA=p_CA_estimate is not None,
+        p_CA_estimate_error_max_mm=float(1e3 * np.max(np.linalg.norm(p_CA - true_p_CA, axis=1))),
+        goal_rcond=rcond, time_step_s=float(cfg.raw["simulation"]["time_step"]),
+        wall_time_s=wall, real_time_factor=(duration + 2 * CONTROLLER_LATENCY_S) / wall,
+    ))
+    return result
+
+
+def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
+    """The summary.json of issue 3: final errors, decay rate, run parameters, constraint and stroke checks."""
+    g = cfg.geometry
+    final, goal = result.platform_poses[-1], result.goal
+    servoed = run["legs"]
+    expected = None if run["adaptive_gain"] else -2.0 * run["gain"]
+    slope = fitted_log_slope(result.times, result.E_sq)
+    status = result.signals["servo_status"][:, 0]
+    q = result.leg_lengths
+    return {
+        "final_position_error_mm": float(1e3 * np.linalg.norm(final.p - goal.p)),
+        "final_orientation_error_deg": float(np.rad2deg(rotation_angle_between(final.R, goal.R))),
+        "final_error_norm_sq": float(result.E_sq[-1]),
+        "fitted_decay_rate": slope,
+        "expected_decay_rate": expected,
+        "decay_rate_ratio": None if slope is None or expected is None else slope / expected,
+        "leg_decay_rates": [fitted_log_slope(result.times, result.leg_error_sq[:, i]) if i in servoed else None
+                            for i in range(6)],
+        **{k: run[k] for k in ("gain", "noise_deg", "duration_s", "wall_time_s", "real_time_factor")},
+        "constraint_violation_max_m": float(np.max(result.signals["constraint_violation"])),
+        "stroke_ok": bool(np.all(within_stroke(g, q, tol=1e-6))),
+        "leg_length_range_m": [float(q.min()), float(q.max())],
+        "max_leg_speed_m_s": float(np.max(np.abs(result.leg_velocity_command))),
+        "actuation_tracking_error_max_m": float(np.max(result.signals["actuation_tracking_error"])),
+        "safe_stop_samples": int(np.count_nonzero(status == 1.0)),
+        "singular_samples": int(np.count_nonzero(status == 2.0)),
+        "min_valid_legs": int(result.signals["leg_validity"].sum(axis=1).min()),
+        "samples": int(len(result.times)),
+        **{k: v for k, v in run.items() if k not in ("gain", "noise_deg", "duration_s", "wall_time_s", "real_time_factor")},
+        "start_position_m": result.start.p, "goal_position_m": goal.p, "final_position_m": final.p,
+        "config": cfg.source,
+    }
