@@ -106,6 +106,8 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
 
 
 def observed_cylinder_length(hexapod, cfg) -> float:
-    """Length (m) from A_i of the leg part of radius R: the plant's value when it states one."""
+    """Length (m) from A_i of the leg part of radius R (the plant's tube)."""
     length = getattr(hexapod, "observed_length", None)
-    return float(length) if length is not None else float(cfg.geometry.stroke_min)
+    if length is None:
+        from diagrams.plant import TUBE_LENGTH as length
+    return float(length)

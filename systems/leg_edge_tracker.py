@@ -106,26 +106,43 @@ def _subpixel_along_normal(gray: np.ndarray, pts: np.ndarray, n: np.ndarray, hal
     return pts + shift[:, None] * n[None]
 
 
-def _robust_line_fit(pts: np.ndarray, l0: np.ndarray, inlier_px: float, iterations: int = 6):
+def _robust_line_fit(pts: np.ndarray, l0: np.ndarray, inlier_px: float, iterations: int = 4):
     """Tukey-weighted total least squares line through pts, started from l0; returns (l, inlier mask)."""
     l = l0.copy()
+    x, y = pts[:, 0], pts[:, 1]
     for _ in range(iterations):
-        r = pts @ l[:2] + l[2]
+        r = x * l[0] + y * l[1] + l[2]
         mad = np.median(np.abs(r - np.median(r)))
         c = max(4.685 * 1.4826 * mad, 2.0 * inlier_px)
         w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
-        if w.sum() < 2:
+        sw = w.sum()
+        if sw < 2:
             break
-        mean = (w[:, None] * pts).sum(0) / w.sum()
-        d = pts - mean
-        cov = (w[:, None, None] * d[:, :, None] * d[:, None, :]).sum(0)
-        evals, evecs = np.linalg.eigh(cov)
-        n = evecs[:, 0]
+        mx, my = (w * x).sum() / sw, (w * y).sum() / sw
+        dx, dy = x - mx, y - my
+        sxx, syy, sxy = (w * dx * dx).sum(), (w * dy * dy).sum(), (w * dx * dy).sum()
+        # Normal = eigenvector of the smallest eigenvalue of [[sxx, sxy], [sxy, syy]].
+        phi = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # direction of the line
+        n = np.array([-np.sin(phi), np.cos(phi)])
         if n @ l[:2] < 0:
             n = -n
-        l = np.array([n[0], n[1], -n @ mean])
-    r = pts @ l[:2] + l[2]
+        l = np.array([n[0], n[1], -(n[0] * mx + n[1] * my)])
+    r = x * l[0] + y * l[1] + l[2]
     return l, np.abs(r) < inlier_px
+
+
+def _inside_convex(poly: np.ndarray, pts: np.ndarray, margin: float) -> np.ndarray:
+    """True for points within `margin` px of the convex polygon `poly` (vertices in order), or inside it."""
+    centre = poly.mean(0)
+    inside = np.ones(len(pts), bool)
+    for k in range(len(poly)):
+        a, b = poly[k], poly[(k + 1) % len(poly)]
+        nrm = np.array([b[1] - a[1], a[0] - b[0]])
+        nrm /= max(np.linalg.norm(nrm), 1e-12)
+        if (centre - a) @ nrm > 0:
+            nrm = -nrm  # outward
+        inside &= (pts - a) @ nrm <= margin
+    return inside
 
 
 def _line_from_two_points(a: np.ndarray, b: np.ndarray, like: np.ndarray) -> np.ndarray:
@@ -186,11 +203,11 @@ class LegEdgeTrackerCore:
 
     def track(self, rgb: np.ndarray) -> TrackResult:
         s = self.settings
-        gray_u8 = cv2.cvtColor(np.ascontiguousarray(rgb[..., :3]), cv2.COLOR_RGB2GRAY)
+        rgb = np.asarray(rgb)
+        code = cv2.COLOR_RGBA2GRAY if rgb.shape[-1] == 4 else cv2.COLOR_RGB2GRAY
+        gray_u8 = cv2.cvtColor(rgb, code)
         gray = gray_u8.astype(np.float32)
         canny = cv2.Canny(gray_u8, s.canny_low, s.canny_high, L2gradient=True)
-        gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
-        gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
         pred = self.predicted_edges()
         ends, _ = self._leg_segments(pred, s.observed_length)
         _, polys = self._leg_segments(pred, self.geometry.stroke_max)  # occluders: the whole leg
@@ -202,18 +219,12 @@ class LegEdgeTrackerCore:
         for i in range(6):
             if not self.known[i] or not np.all(np.isfinite(ends[i])):
                 continue
-            mask = np.zeros((height, width), np.uint8)
-            for j in range(6):
-                if j != i and polys[j] is not None:
-                    cv2.fillConvexPoly(mask, np.round(polys[j]).astype(np.int32), 1)
-            if s.occlusion_margin > 0:
-                k = int(2 * s.occlusion_margin + 1)
-                mask = cv2.dilate(mask, np.ones((k, k), np.uint8))
+            occluders = [polys[j] for j in range(6) if j != i and polys[j] is not None]
             ok = True
             fitted = []
             for side in range(2):
                 l_pred = _outward_pixel_line(self.camera, pred[i, side])
-                res = self._fit_edge(gray, canny, gx, gy, mask, l_pred, ends[i])
+                res = self._fit_edge(gray, canny, occluders, l_pred, ends[i])
                 if res is None:
                     ok = False
                     break
@@ -230,7 +241,7 @@ class LegEdgeTrackerCore:
         self._update(edges, valid)
         return TrackResult(edges, valid, np.where(valid[:, None], unc, 0.0), support)
 
-    def _fit_edge(self, gray, canny, gx, gy, occluded, l_pred, ends):
+    def _fit_edge(self, gray, canny, occluders, l_pred, ends):
         """Fit one edge line near l_pred; None when the support is too weak or the fit jumped."""
         s = self.settings
         f0, t, length = _segment_on_line(l_pred, ends[0], ends[1])
@@ -255,10 +266,14 @@ class LegEdgeTrackerCore:
         dist = pts @ n + l_pred[2]
         along = (pts - a) @ t
         seg = (1 - 2 * s.end_trim) * length
-        keep = (np.abs(dist) <= w) & (along >= 0) & (along <= seg) & (occluded[rows, cols] == 0)
-        g = np.stack([gx[rows, cols], gy[rows, cols]], axis=1)
-        gnorm = np.linalg.norm(g, axis=1)
-        keep &= (g @ n) > s.gradient_cos_min * gnorm  # dark inside, bright outside
+        keep = (np.abs(dist) <= w) & (along >= 0) & (along <= seg)
+        rows, cols, pts = rows[keep], cols[keep], pts[keep]
+        # Central-difference gradient at each pixel: dark inside, bright outside.
+        rc, cc = np.clip(rows, 1, height - 2), np.clip(cols, 1, width - 2)
+        gxy = np.stack([gray[rc, cc + 1] - gray[rc, cc - 1], gray[rc + 1, cc] - gray[rc - 1, cc]], axis=1)
+        keep = (gxy @ n) > s.gradient_cos_min * np.linalg.norm(gxy, axis=1)
+        for poly in occluders:
+            keep &= ~_inside_convex(poly, pts, s.occlusion_margin)
         pts = pts[keep]
         if len(pts) < s.min_support:
             return None
