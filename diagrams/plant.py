@@ -87,6 +87,7 @@ class ActuatedHexapod:
     prismatic_joints: list = field(default_factory=list)
     pistons: list = field(default_factory=list)
     R_WF: list = field(default_factory=list)  # orientation of each universal joint's base frame
+    observed_length: float = TUBE_LENGTH  # length (m) from A_i of the observed cylinder (the tube)
 
     def set_initial_pose(self, root_context, X_WE: Pose) -> np.ndarray:
         """Plant state and actuation integrator from inverse kinematics (eq. 2-3), zero velocity.
