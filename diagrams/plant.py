@@ -376,6 +376,13 @@ if __name__ == "__main__":
     import sys
 
     from models.config import load_config
+    from models.errors import LegvisionError
 
-    config = load_config(sys.argv[1] if len(sys.argv) > 1 else None)
-    print(json.dumps({"actuation": measure_actuation(config), "bare_plant": benchmark_bare_plant(config, 10.0)}, indent=1))
+    if len(sys.argv) > 2 or sys.argv[1:2] in (["-h"], ["--help"]):
+        sys.exit("usage: python -m diagrams.plant [CONFIG.toml]  (prints the docs/plant.md measurements as JSON)")
+    try:
+        config = load_config(sys.argv[1] if len(sys.argv) > 1 else None)
+        print(json.dumps({"actuation": measure_actuation(config), "bare_plant": benchmark_bare_plant(config, 10.0)}, indent=1))
+    except LegvisionError as exc:
+        sys.stderr.write(f"diagrams.plant: error: {exc}\n")
+        sys.exit(2)
