@@ -22,7 +22,6 @@ leg lengths q. Estimators, each returning ^cA_i with a per-point covariance:
 """
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,9 +69,15 @@ class CalibrationProblem:
 
 
 def extremal_leg_lengths(geometry: HexapodGeometry) -> list[tuple[str, np.ndarray]]:
-    """The 2^6 = 64 leg-length vectors with each leg at stroke_min or stroke_max (Section VI-C)."""
+    """The 2^6 = 64 leg-length vectors with each leg at stroke_min or stroke_max (Section VI-C).
+
+    In Gray-code order: consecutive configurations differ by one leg, so the robot driven through
+    them moves one leg at a time. The label's character i is 1 when leg i is at stroke_max.
+    """
     out = []
-    for bits in itertools.product((0, 1), repeat=6):
+    for k in range(64):
+        gray = k ^ (k >> 1)
+        bits = [(gray >> i) & 1 for i in range(6)]
         label = "".join(str(b) for b in bits)
         out.append((label, np.where(np.array(bits) == 1, geometry.stroke_max, geometry.stroke_min)))
     return out

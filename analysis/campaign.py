@@ -1,0 +1,281 @@
+"""Monte Carlo calibration campaigns (Section VI-C): N repetitions of noise + estimation, resumable.
+
+Repetition r draws its noise from numpy.random.default_rng([seed, r]), so a repetition's result
+does not depend on where or in which order it runs (local process pool, in-process, or a
+dask.distributed cluster). Each repetition is written atomically to DIR/reps/rep_NNNNNN.json as it
+finishes; DIR/campaign.json records the settings, and a new run with the same settings in the same
+DIR resumes from the repetitions already there.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from analysis.calibration import (METHODS, CalibrationProblem, crlb, estimate_linear, estimate_refined,
+                                  kinematic_edges, rms_point_error_bound)
+from models.errors import CalibrationError, ConfigError
+from models.io import write_json_atomic
+
+MANIFEST_FORMAT = "legvision-calibration-campaign/1"
+
+
+def repetition_rng(seed: int, rep: int) -> np.random.Generator:
+    """The generator of repetition `rep` of a campaign seeded with `seed`."""
+    return np.random.default_rng([int(seed), int(rep)])
+
+
+def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: float, seed: int, rep: int,
+                   edges: np.ndarray | None = None) -> dict:
+    """One repetition: noisy edges of all configurations, one estimate, its errors (SI units)."""
+    if edges is None:
+        edges = kinematic_edges(problem, amplitude_rad, repetition_rng(seed, rep))
+    g = problem.geometry
+    est = estimate_linear(edges, g.leg_radius)
+    if method == "refined":
+        est = estimate_refined(edges, problem.q, g.leg_radius, amplitude_rad, initial=est, p_WA_design=g.p_WA)
+    err = est.p_CA - problem.p_CA_true
+    result = {"rep": rep, "method": method, "p_CA": est.p_CA, "p_CA_std": est.p_CA_std,
+              "point_error_m": np.linalg.norm(err, axis=1), "max_component_error_m": float(np.max(np.abs(err)))}
+    if method == "refined":
+        result["joint_offsets_m"] = est.extra["joint_offsets"]
+        result["iterations"] = est.extra["iterations"]
+        result["variance_factor"] = est.extra["variance_factor"]
+    return result
+
+
+def run_chunk(problem: CalibrationProblem, method: str, amplitude_rad: float, seed: int, reps: list[int]) -> list[dict]:
+    """Several repetitions in one worker (module-level, so process pools and dask can ship it)."""
+    return [run_repetition(problem, method, amplitude_rad, seed, r) for r in reps]
+
+
+# ---------------------------------------------------------------------------------------------
+# Files: manifest, per-repetition results, resume
+# ---------------------------------------------------------------------------------------------
+
+
+def _manifest(problem, method, noise_deg, seed, config_raw) -> dict:
+    return {"format": MANIFEST_FORMAT, "method": method, "noise_deg": float(noise_deg), "seed": int(seed),
+            "configurations": list(problem.labels), "config": config_raw or {}}
+
+
+def rep_path(out_dir: Path, rep: int) -> Path:
+    return Path(out_dir) / "reps" / f"rep_{rep:06d}.json"
+
+
+def _read_json(path: Path, what: str):
+    try:
+        return json.loads(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"corrupt {what} {path}: not valid JSON ({exc})") from None
+
+
+def load_repetition(path: Path, rep: int, method: str) -> dict:
+    """A repetition file written by a previous run, checked; ConfigError naming the file if corrupt."""
+    data = _read_json(path, "resume file")
+    try:
+        ok = (data["rep"] == rep and data["method"] == method)
+        data["p_CA"] = np.asarray(data["p_CA"], dtype=float).reshape(6, 3)
+        data["p_CA_std"] = np.asarray(data["p_CA_std"], dtype=float).reshape(6, 3)
+        data["point_error_m"] = np.asarray(data["point_error_m"], dtype=float).reshape(6)
+        data["max_component_error_m"] = float(data["max_component_error_m"])
+    except (KeyError, TypeError, ValueError):
+        ok = False
+    if not ok or not np.all(np.isfinite(data["p_CA"])):
+        raise ConfigError(f"corrupt resume file {path}: not repetition {rep} of a {method} campaign "
+                          "(delete it to recompute that repetition)")
+    return data
+
+
+def _prepare_dir(out_dir: Path, manifest: dict, reps: int) -> dict[int, dict]:
+    """Write or check DIR/campaign.json; return the repetitions already done."""
+    path = out_dir / "campaign.json"
+    if path.exists():
+        old = _read_json(path, "resume file")
+        keys = ("format", "method", "noise_deg", "seed", "configurations", "config")
+        if not isinstance(old, dict) or any(old.get(k) != json.loads(json.dumps(manifest[k])) for k in keys):
+            raise ConfigError(f"{out_dir} holds a campaign with other settings ({path}); use another --out")
+    else:
+        write_json_atomic(path, manifest)
+    done = {}
+    for r in range(reps):
+        p = rep_path(out_dir, r)
+        if p.exists():
+            done[r] = load_repetition(p, r, manifest["method"])
+    return done
+
+
+class Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total: int, label: str, enabled: bool = True, start: int = 0):
+        self.total, self.label, self.enabled, self.done = total, label, enabled, start
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+        self.show(force=True)
+
+    def advance(self, k: int = 1):
+        self.done += k
+        self.show(force=self.done >= self.total)
+
+    def show(self, force=False):
+        now = time.perf_counter()
+        if not self.enabled or (not force and now - self._last < 0.1):
+            return
+        self._last = now
+        width = 30
+        filled = int(width * self.done / max(self.total, 1))
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
+                         f"repetitions, {now - self.t0:.1f} s")
+        if self.done >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+# ---------------------------------------------------------------------------------------------
+# Running: in-process, local process pool, dask.distributed
+# ---------------------------------------------------------------------------------------------
+
+
+def _chunks(todo: list[int], size: int) -> list[list[int]]:
+    return [todo[i:i + size] for i in range(0, len(todo), size)]
+
+
+def _connect_dask(address: str, timeout_s: float = 5.0):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ConfigError("--dask-scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+    try:
+        return Client(address, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+
+
+def _execute(problem, method, amplitude_rad, seed, todo, workers, client, on_done):
+    """Run the repetitions `todo` (on the dask `client` if given), calling on_done(result) as chunks finish."""
+    if client is not None:
+        from distributed import as_completed
+
+        n_workers = max(1, sum(client.nthreads().values()))
+        size = 1 if method == "refined" else max(1, math.ceil(len(todo) / n_workers))
+        shared = client.scatter(problem, broadcast=True)
+        futures = [client.submit(run_chunk, shared, method, amplitude_rad, seed, c, pure=False)
+                   for c in _chunks(todo, size)]
+        for fut in as_completed(futures):
+            for res in fut.result():
+                on_done(res)
+        return f"dask ({n_workers} threads)"
+    # Linear repetitions cost ~1 ms: a process pool only pays off for the refined method.
+    parallel = workers > 1 and len(todo) > 1 and (method == "refined" or len(todo) > 20000)
+    if not parallel:
+        for r in todo:
+            on_done(run_repetition(problem, method, amplitude_rad, seed, r))
+        return "in-process"
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed as futures_completed
+
+    size = 1 if method == "refined" else math.ceil(len(todo) / workers)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(run_chunk, problem, method, amplitude_rad, seed, c) for c in _chunks(todo, size)]
+        try:
+            for fut in futures_completed(futures):
+                for res in fut.result():
+                    on_done(res)
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+    return f"process pool ({workers} workers)"
+
+
+@dataclass
+class CampaignResult:
+    summary: dict
+    repetitions: list  # dicts in repetition order
+
+
+def check_campaign_inputs(method: str, noise_deg: float, reps: int, workers: int | None = None):
+    if method not in METHODS:
+        raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+    if not np.isfinite(noise_deg) or noise_deg < 0:
+        raise ConfigError(f"--noise-deg must be a non-negative number of degrees, got {noise_deg}")
+    if reps < 1:
+        raise ConfigError(f"--reps must be at least 1, got {reps}")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
+
+
+def run_campaign(problem: CalibrationProblem, method: str, noise_deg: float, reps: int, seed: int,
+                 out_dir=None, workers: int | None = None, dask_scheduler: str | None = None,
+                 progress: bool = True, config_raw: dict | None = None,
+                 dask_timeout_s: float = 5.0) -> CampaignResult:
+    """N repetitions of the calibration of Section VI-C and their summary (see module docstring)."""
+    check_campaign_inputs(method, noise_deg, reps, workers)
+    workers = workers or os.cpu_count() or 1
+    amplitude = float(np.deg2rad(noise_deg))
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir) if out_dir is not None else None
+    client = _connect_dask(dask_scheduler, dask_timeout_s) if dask_scheduler else None  # before any file
+    try:
+        return _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0):
+    done = {} if out_dir is None else _prepare_dir(out_dir, _manifest(problem, method, noise_deg, seed, config_raw), reps)
+    resumed = len(done)
+    todo = [r for r in range(reps) if r not in done]
+    bar = Progress(reps, f"calibrate {method} {noise_deg:g} deg", progress, start=resumed)
+
+    def on_done(res):
+        done[res["rep"]] = res
+        if out_dir is not None:
+            write_json_atomic(rep_path(out_dir, res["rep"]), res)
+        bar.advance()
+
+    t_run = time.perf_counter()
+    backend = _execute(problem, method, amplitude, seed, todo, workers, client, on_done) if todo else "resumed"
+    run_time = time.perf_counter() - t_run
+    results = [done[r] for r in range(reps)]
+    summary = summarize(problem, method, noise_deg, seed, results)
+    summary.update({"repetitions_resumed": resumed, "backend": backend,
+                    "seconds_per_repetition": run_time / len(todo) if todo else None,
+                    "wall_time_s": time.perf_counter() - t0})
+    if out_dir is not None:
+        write_json_atomic(out_dir / "summary.json", summary)
+    return CampaignResult(summary, results)
+
+
+def summarize(problem: CalibrationProblem, method: str, noise_deg: float, seed: int, results: list[dict]) -> dict:
+    """The campaign's JSON summary (errors in mm)."""
+    point = np.array([r["point_error_m"] for r in results])  # (reps, 6)
+    maxc = np.array([r["max_component_error_m"] for r in results])
+    bound = crlb(method, problem, float(np.deg2rad(noise_deg)))
+    rms = float(np.sqrt(np.mean(point**2)))
+    bound_rms = rms_point_error_bound(bound)
+    return {
+        "method": method,
+        "noise_deg": float(noise_deg),
+        "reps": len(results),
+        "seed": int(seed),
+        "configurations_used": problem.n,
+        "configurations_skipped": [{"legs_at_max": lab, "reason": why} for lab, why in problem.skipped],
+        "median_point_error_mm": 1e3 * float(np.median(point)),
+        "median_max_component_error_mm": 1e3 * float(np.median(maxc)),
+        "worst_component_error_mm": 1e3 * float(np.max(maxc)),
+        "rms_point_error_mm": 1e3 * rms,
+        "crlb_rms_point_error_mm": 1e3 * bound_rms,
+        "rms_over_crlb": rms / bound_rms if bound_rms > 0 else None,
+        "median_reported_std_mm": 1e3 * float(np.median(np.linalg.norm([r["p_CA_std"] for r in results], axis=-1))),
+    }
