@@ -6,8 +6,10 @@ invalid) and `leg_visibility` (6) come from real pixels through `systems.leg_edg
 
 Lighting (measured, ../shared/DESIGN.md): VTK's default headlight darkens cylinder rims and shifts the
 visible edge inwards, so the renderer uses a light background and two directional world lights.
-The pixel convention of Drake's CameraInfo (pixel centres at integers, centre (w-1)/2 for a
-symmetric camera) matches models.camera, so cx, cy are passed unchanged.
+Pixel convention (measured): models.camera puts pixel centres at integers, as Drake's CameraInfo
+documents, but the VTK image comes out shifted by half a pixel: edges fitted in it matched a
+model camera at (cx - 0.5, cy - 0.5) (mean edge error 0.007 deg instead of 0.026 deg). The
+sensor is therefore given (cx + 0.5, cy + 0.5) so that its pixels follow models.camera.
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from models.pose import Pose
 RENDERER_NAME = "legvision_vtk"
 BACKGROUND_RGB = (0.92, 0.92, 0.92)
 LEG_RGBA = (0.15, 0.15, 0.18, 1.0)       # dark legs on a light scene: sharp silhouettes
+VTK_PIXEL_SHIFT = 0.5  # see the module docstring
 LIGHTS = (  # (direction in W, intensity)
     ((-1.0, 0.3, -1.0), 0.6),
     ((-1.0, -0.3, -0.3), 0.6),
@@ -50,7 +53,7 @@ def make_rgbd_sensor(scene_graph, camera: CameraModel, renderer_name: str = REND
     from pydrake.math import RigidTransform
     from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-    info = CameraInfo(camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy)
+    info = CameraInfo(camera.width, camera.height, camera.fx, camera.fy, camera.cx + VTK_PIXEL_SHIFT, camera.cy + VTK_PIXEL_SHIFT)
     core = RenderCameraCore(renderer_name, info, ClippingRange(0.01, 20.0), RigidTransform())
     return RgbdSensor(
         scene_graph.world_frame_id(),

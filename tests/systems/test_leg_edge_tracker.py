@@ -1,0 +1,121 @@
+"""The leg-edge tracker on synthetic images drawn from the exact silhouettes (no rendering).
+
+Each leg is painted as the dark quadrilateral between its two exact edges (eq. 15-16), anti-aliased
+at 1/256 px, on a light background; the tracker must recover the edges, oriented outwards and on
+the right side, flag what is missing, and report larger uncertainty for noisier images.
+"""
+import cv2
+import numpy as np
+import pytest
+
+from models.camera import observe_legs
+from models.lines import direction_from_edges
+from models.pose import Pose
+from models.so3 import rotation_from_rotvec
+from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+
+LENGTH = 0.30
+SS = 4  # supersampling of the synthetic images
+
+
+def silhouette(cam, p_CA, u_C, e1, e2, length=LENGTH):
+    """Corners (4, 2) in pixels of the leg's image between its two edge lines, from A to A + length u."""
+    ends = cam.project(np.stack([p_CA, p_CA + length * u_C]))
+    corners = []
+    for k, e in enumerate((e1, e2)):
+        l = cam.line_to_pixels(e)
+        feet = [p - (l[:2] @ p + l[2]) * l[:2] for p in ends]
+        corners += feet if k == 0 else feet[::-1]
+    return np.array(corners)
+
+
+def draw_legs(cfg, X_WE, skip=(), noise_sigma=0.0, rng=None):
+    g, cam = cfg.geometry, cfg.camera
+    obs = observe_legs(g, cam, X_WE)
+    # Exact area coverage: paint at SS x SS resolution (pixel centres inside the polygon), then average.
+    big = np.full((cam.height * SS, cam.width * SS, 3), 235, np.uint8)
+    # Far legs first so nearer ones paint over them (depth of A_i in C).
+    for i in np.argsort(-obs.p_CA[:, 2]):
+        if i in skip or not obs.visible[i]:
+            continue
+        quad = silhouette(cam, obs.p_CA[i], obs.u_C[i], obs.edges[i, 0], obs.edges[i, 1])
+        quad_big = SS * (quad + 0.5) - 0.5
+        cv2.fillConvexPoly(big, np.round(quad_big * 16).astype(np.int32), (30, 30, 40), shift=4)
+    img = cv2.resize(big, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
+    if noise_sigma > 0:
+        img = np.clip(img + rng.normal(0, noise_sigma, img.shape), 0, 255).astype(np.uint8)
+    return img, obs
+
+
+def angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+
+
+def moved(X, dz=0.004, angle_deg_=0.5):
+    return Pose(rotation_from_rotvec(np.deg2rad(angle_deg_) * np.array([1.0, 0.0, 0.0])) @ X.R, X.p + [0, 0, dz])
+
+
+@pytest.fixture
+def tracker(cfg):
+    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=LENGTH))
+    core.reset(cfg.geometry.home_pose())
+    return core
+
+
+def test_recovers_exact_edges_oriented_outwards_on_the_right_side(cfg, tracker):
+    X = moved(cfg.geometry.home_pose())  # a few pixels away from the prediction
+    img, obs = draw_legs(cfg, X)
+    res = tracker.track(img)
+    assert res.valid.all()
+    err = angle_deg(res.edges, obs.edges)
+    assert np.mean(err) < 0.02, err
+    assert np.max(err) < 0.05, err
+    # Outwards (eq. 37-38): h^e . P = -R on the axis, in particular at A_i.
+    sides = np.einsum("ijk,ik->ij", res.edges, obs.p_CA)
+    np.testing.assert_allclose(sides, -cfg.geometry.leg_radius, rtol=0.05)
+    # Right side: edge 1 is closer to the exact edge 1 than to the exact edge 2.
+    assert np.all(angle_deg(res.edges[:, 0], obs.edges[:, 0]) < angle_deg(res.edges[:, 0], obs.edges[:, 1]))
+    u = direction_from_edges(res.edges[:, 0], res.edges[:, 1], obs.u_C)
+    assert np.max(angle_deg(u, obs.u_C)) < 1.0
+
+
+def test_follows_a_moving_platform_over_frames(cfg, tracker):
+    X = cfg.geometry.home_pose()
+    for _ in range(6):
+        X = moved(X, dz=0.006, angle_deg_=0.8)
+        img, obs = draw_legs(cfg, X)
+        res = tracker.track(img)
+    assert res.valid.all()
+    assert np.mean(angle_deg(res.edges, obs.edges)) < 0.1
+
+
+def test_missing_leg_is_flagged_not_guessed(cfg, tracker):
+    img, obs = draw_legs(cfg, moved(cfg.geometry.home_pose()), skip=(2,))
+    res = tracker.track(img)
+    assert not res.valid[2]
+    assert np.all(res.edges[2] == 0.0) and np.all(res.uncertainty[2] == 0.0)
+    assert res.valid[[0, 1, 3, 4, 5]].all()
+    # Later frames keep searching the last good estimate: the leg comes back when it reappears.
+    img, obs = draw_legs(cfg, moved(cfg.geometry.home_pose()))
+    assert tracker.track(img).valid.all()
+
+
+def test_blank_image_loses_every_leg(cfg, tracker):
+    res = tracker.track(np.full((cfg.camera.height, cfg.camera.width, 3), 235, np.uint8))
+    assert not res.valid.any()
+    assert np.all(res.edges == 0.0)
+
+
+def test_uncertainty_grows_with_image_noise(cfg, rng):
+    X = moved(cfg.geometry.home_pose())
+    results = []
+    for sigma in (0.0, 25.0):
+        core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=LENGTH))
+        core.reset(cfg.geometry.home_pose())
+        img, obs = draw_legs(cfg, X, noise_sigma=sigma, rng=rng)
+        results.append(core.track(img))
+    clean, noisy = results
+    both = clean.valid & noisy.valid
+    assert both.sum() >= 4
+    assert np.median(noisy.uncertainty[both]) > 1.3 * np.median(clean.uncertainty[both])
+    assert np.all(clean.uncertainty[both] > 0)
