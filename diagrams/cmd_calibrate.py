@@ -29,6 +29,8 @@ def add_arguments(p):
                    help="local worker processes (default: all cores; the linear method runs in-process, it is faster)")
     p.add_argument("--dask-scheduler", default=None, metavar="ADDRESS",
                    help="run the repetitions on this dask.distributed scheduler (e.g. tcp://host:8786)")
+    p.add_argument("--dask-timeout", type=float, default=5.0, metavar="S",
+                   help="seconds to wait for the Dask scheduler before giving up (default: 5)")
     p.add_argument("--path", default="kinematic", choices=["kinematic", "diagram"],
                    help="kinematic: poses from forward kinematics (fast); diagram: drive the Drake plant "
                         "through the configurations with leg commands and record them with the LegCamera")
@@ -53,7 +55,8 @@ def run(args) -> int:
         problem = extremal_configurations(cfg.geometry, cfg.camera)
     result = run_campaign(problem, args.method, noise_deg, args.reps, seed, out_dir=args.out,
                           workers=args.workers, dask_scheduler=args.dask_scheduler,
-                          progress=not args.quiet, config_raw=cfg.raw)
+                          progress=not args.quiet, config_raw=cfg.raw,
+                          dask_timeout_s=args.dask_timeout)
     first = result.repetitions[0]
     save_calibration(f"{args.out}/calibration.json", first["p_CA"], args.method, noise_deg, seed, problem.n,
                      p_CA_std=first["p_CA_std"],
