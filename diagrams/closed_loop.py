@@ -55,6 +55,13 @@ def scenario_poses(cfg) -> tuple[Pose, Pose]:
     return start, cfg.goal_pose(start)
 
 
+def resolve_legs(cfg, legs=None) -> tuple[int, ...]:
+    """The servoed legs: `legs` or the configuration's, checked (at least three, distinct, 0..5)."""
+    from systems.leg_servo_controller import check_leg_selection
+
+    return check_leg_selection(cfg.raw["controller"]["legs"] if legs is None else legs)
+
+
 def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
     """sigma_min / sigma_max of the stacked N^T (eq. 27, 29) at the goal, with the servoed legs."""
     from systems.desired_leg_directions import desired_leg_directions
@@ -116,13 +123,13 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
     from systems.desired_leg_directions import DesiredLegDirections
     from systems.leg_camera import LegCamera
     from systems.leg_direction_estimator import LegDirectionEstimator
-    from systems.leg_servo_controller import GainSchedule, LegServoController, check_leg_selection
+    from systems.leg_servo_controller import GainSchedule, LegServoController
 
     ctrl_cfg = cfg.raw["controller"]
     noise_deg = cfg.noise_deg if noise_deg is None else float(noise_deg)
     duration = float(cfg.raw["scenario"]["duration"] if duration is None else duration)
     gain = float(ctrl_cfg["gain"] if gain is None else gain)
-    legs = check_leg_selection(ctrl_cfg["legs"] if legs is None else legs)
+    legs = resolve_legs(cfg, legs)
     use_joint_sensors = bool(ctrl_cfg["use_joint_sensors"] if use_joint_sensors is None else use_joint_sensors)
     seed = cfg.seed if seed is None else int(seed)
     if not (np.isfinite(duration) and duration > 0):

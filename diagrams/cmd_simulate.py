@@ -1,0 +1,150 @@
+"""`legvision simulate`: the closed-loop leg-direction servo of Section VI-B in Drake, with figures and Meshcat."""
+from __future__ import annotations
+
+HELP = "run the closed-loop visual servo (2006 paper, Section VI-B) on the multibody hexapod"
+DESCRIPTION = (
+    "Build plant + leg velocity actuation + camera + leg-direction estimator + servo controller, start "
+    "with all legs at minimum length and servo to the goal (default: 10 cm up the platform z axis and "
+    "15 deg about its x axis). Writes into --out: summary.json, signals.npz (every logged signal), "
+    "leg_errors.png (Fig. 7), joint_velocities.png (Fig. 8), trajectories.png (Fig. 9) and "
+    "meshcat_recording.html (a standalone Meshcat replay). Exit 2 with one line for a goal outside "
+    "the workspace, a singular goal, fewer than three legs or bad input."
+)
+
+
+def _floats(text: str, n: int, name: str):
+    from models.errors import ConfigError
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"{name}: expected {n} comma-separated numbers, got {text!r}") from None
+    if len(values) != n:
+        raise ConfigError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
+    return values
+
+
+def _num(value) -> str:
+    return "n/a" if value is None else f"{value:.4f}"
+
+
+def parse_legs(text: str) -> list[int]:
+    """'0,1,2' -> [0, 1, 2] (checked by the controller: distinct, in 0..5, at least three)."""
+    from models.errors import ConfigError
+    from systems.leg_servo_controller import check_leg_selection
+
+    try:
+        legs = [int(v) for v in text.split(",") if v.strip() != ""]
+    except ValueError:
+        raise ConfigError(f"--legs: expected comma-separated leg indices such as 0,2,4, got {text!r}") from None
+    return list(check_leg_selection(legs))
+
+
+def add_arguments(p):
+    p.add_argument("--noise-deg", type=float, metavar="DEG", help="edge noise amplitude, Section VI-A (default: config noise.amplitude_deg)")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated time (default: config scenario.duration = 10 s)")
+    p.add_argument("--gain", type=float, metavar="LAMBDA", help="lambda of eq. (28) (default: config controller.gain)")
+    p.add_argument("--adaptive", action="store_true", help="ViSP-style adaptive gain lambda(||E||) with the config's gain_zero, gain_inf, slope_zero")
+    p.add_argument("--legs", metavar="I,J,K", help="servoed legs, at least three (default: config controller.legs)")
+    p.add_argument("--no-joint-sensors", action="store_true", help="use q_med instead of the encoders in eq. (27)")
+    p.add_argument("--seed", type=int, help="noise seed (default: config noise.seed)")
+    p.add_argument("--calibration", metavar="FILE", help="servo with the ^cA_i of this calibration file (legvision calibrate) instead of the true ones")
+    p.add_argument("--camera", choices=("geometric", "rendered"), default="geometric",
+                   help="geometric: exact edges + noise model; rendered: VTK images + edge tracker (slow)")
+    p.add_argument("--goal-translation", metavar="X,Y,Z", help="goal offset in the start platform frame, m (default: config, 0,0,0.1)")
+    p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0)")
+    p.add_argument("--out", metavar="DIR", default="simulate_out", help="output folder (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
+    p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, keep serving until Ctrl-C")
+
+
+def config_with_overrides(cfg, args):
+    """The configuration with the command-line goal and adaptive-gain overrides applied (re-validated)."""
+    import copy
+
+    from models.config import merge_and_validate
+
+    raw = copy.deepcopy(cfg.raw)
+    if args.goal_translation is not None:
+        raw["scenario"]["goal_translation"] = _floats(args.goal_translation, 3, "--goal-translation")
+    if args.goal_rotation_deg is not None:
+        raw["scenario"]["goal_rotation_deg"] = _floats(args.goal_rotation_deg, 3, "--goal-rotation-deg")
+    if args.adaptive:
+        raw["controller"]["adaptive"] = True
+    return merge_and_validate(raw, cfg.source)
+
+
+def run(args) -> int:
+    import io
+    import sys
+    import time
+    from pathlib import Path
+
+    import numpy as np
+
+    from models.calibration_file import load_calibration
+    from models.config import load_config
+    from models.errors import ConfigError
+    from models.io import to_json_text, write_bytes_atomic, write_json_atomic, write_text_atomic
+
+    cfg = config_with_overrides(load_config(args.config), args)
+    legs = parse_legs(args.legs) if args.legs is not None else None
+    p_CA = load_calibration(args.calibration)["p_CA"] if args.calibration else None
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a folder")
+
+    from diagrams.closed_loop import check_scenario, resolve_legs, scenario_poses, simulate_closed_loop
+    from diagrams.figures import save_figures
+
+    # Fail fast (one line, nothing written, no server started) on an impossible scenario.
+    start, goal = scenario_poses(cfg)
+    check_scenario(cfg, start, goal, resolve_legs(cfg, legs),
+                   cfg.camera.X_CW.apply(cfg.geometry.p_WA) if p_CA is None else p_CA)
+    meshcat = None
+    if args.meshcat or not args.no_html:
+        import logging
+
+        from pydrake.geometry import Meshcat
+
+        if not args.meshcat:
+            logging.getLogger("drake").setLevel(logging.WARNING)  # no "Meshcat listening" line when only the recording is wanted
+
+        meshcat = Meshcat()
+        if args.meshcat:
+            print(f"Meshcat live view: {meshcat.web_url()}", file=sys.stderr, flush=True)
+    result = simulate_closed_loop(
+        cfg, noise_deg=args.noise_deg, duration=args.duration, gain=args.gain, legs=legs,
+        use_joint_sensors=False if args.no_joint_sensors else None, seed=args.seed, p_CA_estimate=p_CA,
+        camera=args.camera, meshcat=meshcat, record_html=meshcat is not None, progress=True,
+    )
+    summary = dict(result.summary, calibration_file=args.calibration)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, times=result.times, leg_error_sq=result.leg_error_sq, E_sq=result.E_sq,
+                        platform_R=np.array([X.R for X in result.platform_poses]),
+                        platform_p=np.array([X.p for X in result.platform_poses]),
+                        **result.signals)
+    write_bytes_atomic(out / "signals.npz", buf.getvalue())
+    save_figures(result, cfg, out)
+    if result.meshcat_html is not None and not args.no_html:
+        write_text_atomic(out / "meshcat_recording.html", result.meshcat_html)
+    write_json_atomic(out / "summary.json", summary)
+    if args.json:
+        print(to_json_text(summary), end="")
+    else:
+        s = summary
+        print(f"final error: {s['final_position_error_mm']:.4f} mm, {s['final_orientation_error_deg']:.5f} deg; "
+              f"E^T E = {s['final_error_norm_sq']:.3e}; fitted slope {_num(s['fitted_decay_rate'])} /s "
+              f"(expected {_num(s['expected_decay_rate'])}); real-time factor {s['real_time_factor']:.1f}")
+        print(f"constraint violation max {1e6 * s['constraint_violation_max_m']:.3f} um; stroke ok: {s['stroke_ok']}; "
+              f"results in {out}/")
+    if args.meshcat:
+        print("serving Meshcat (the recording replays in the browser); Ctrl-C to stop", file=sys.stderr, flush=True)
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+    return 0
