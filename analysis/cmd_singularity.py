@@ -73,6 +73,7 @@ def run(args) -> int:
     from analysis.singularity import MEASURES, direction_ambiguity_search, pose_grid, scan_measures, summarize_scan
     from models.config import load_config
     from models.errors import ConfigError
+    from models.hexapod import inverse_kinematics_batch, within_stroke
     from models.io import to_json_text, write_json_atomic
 
     _check(args)
@@ -81,13 +82,13 @@ def run(args) -> int:
     box = box_from_args(args, g)
     seed = cfg.seed if args.seed is None else args.seed
     R, p, _ = pose_grid(box, args.resolution)
-    sys.stderr.write(f"singularity: scanning {len(p)} poses ...\n")
-    values, reachable, seconds = scan_measures(g, cam, R, p)
-    if not reachable.any():
+    if not within_stroke(g, inverse_kinematics_batch(g, R, p)[0]).any():
         raise ConfigError(
             f"no pose of the workspace box is within the stroke [{g.stroke_min}, {g.stroke_max}] m "
             "(check --x/--y/--z and the angle ranges)"
         )
+    sys.stderr.write(f"singularity: scanning {len(p)} poses ...\n")
+    values, reachable, seconds = scan_measures(g, cam, R, p)
     summary = summarize_scan(values, reachable, R, p, args.threshold)
     rates = {m: len(p) / seconds[m] for m in MEASURES}
     sys.stderr.write(f"singularity: {int(reachable.sum())} reachable; ambiguity search ...\n")

@@ -72,8 +72,8 @@ def run(args) -> int:
         estimate = f"true ^cA_i moved by {args.calib_error_mm} mm in random directions (set 0)"
     error_mm = 1e3 * np.linalg.norm(p_CA_hat - p_CA, axis=1)
 
-    sys.stderr.write(f"stability: sampling {args.samples} reachable poses, measuring legs (noise {noise_deg} deg) ...\n")
     R, p = st.sample_reachable_poses(g, box, args.samples, rng)
+    sys.stderr.write(f"stability: {args.samples} reachable poses sampled, measuring legs (noise {noise_deg} deg) ...\n")
     true = st.legs_in_camera(g, cam, R, p)
     u_hat, visible = st.measured_directions(g, cam, R, p, np.deg2rad(noise_deg), rng)
     q_hat = true.q if ctrl["use_joint_sensors"] else np.full_like(true.q, g.q_median)

@@ -1,0 +1,174 @@
+"""Stability conditions eq. (33)-(36) and the loop linearization, checked independently."""
+import json
+
+import numpy as np
+import pytest
+
+from analysis import linearization as lin
+from analysis import stability as st
+from diagrams.cli import main
+from models.config import load_config
+from models.pose import Pose
+from models.so3 import rotation_from_rotvec
+from models.vision_kinematics import leg_errors
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config()
+
+
+@pytest.fixture(scope="module")
+def sample(cfg):
+    g, cam = cfg.geometry, cfg.camera
+    R, p = st.sample_reachable_poses(g, st.default_box(g), 60, np.random.default_rng(3))
+    return R, p, st.legs_in_camera(g, cam, R, p)
+
+
+def goal_directions(cfg, shape):
+    goal = cfg.goal_pose()
+    return np.broadcast_to(st.legs_in_camera(cfg.geometry, cfg.camera, goal.R[None], goal.p[None]).u_C, shape)
+
+
+def test_positivity_margin_is_the_minimum_of_the_quadratic_form():
+    rng = np.random.default_rng(0)
+    P = rng.normal(size=(6, 6)) + 2 * np.eye(6)
+    m = st.positivity_margin(P)
+    x = rng.normal(size=(5000, 6))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    assert np.all(np.einsum("ni,ij,nj->n", x, P, x) >= m - 1e-12)
+    # Known value: both eigenvalues are 1 but x^T P x = 1 - 5 < 0 at x = (1, -1)/sqrt 2.
+    assert st.positivity_margin(np.array([[1.0, 10.0], [0.0, 1.0]])) == pytest.approx(-4.0)
+
+
+def test_perfect_calibration_no_noise_all_conditions_hold(cfg, sample):
+    _, _, true = sample
+    u_d = goal_directions(cfg, true.u_C.shape)
+    m = st.condition_margins(true, true.u_C, true.p_CA, true.q, u_d)
+    for k in ("34", "35", "36"):
+        np.testing.assert_allclose(m[k], 1.0, atol=1e-9)
+
+
+def test_noisy_measurement_lowers_but_keeps_margins(cfg, sample):
+    R, p, true = sample
+    u_hat, visible = st.measured_directions(cfg.geometry, cfg.camera, R, p, np.deg2rad(0.1), np.random.default_rng(1))
+    assert visible.all()
+    angles = np.arccos(np.clip(np.sum(u_hat * true.u_C, axis=-1), -1, 1))
+    assert 0 < angles.max() < np.deg2rad(10.0)  # eq. (17) amplifies edge noise (nearly parallel edges)
+    m = st.condition_margins(true, u_hat, true.p_CA, true.q, goal_directions(cfg, true.u_C.shape))
+    assert 0.5 < np.min(m["36"]) < 1.0 - 1e-6
+
+
+def test_eq33_predicts_the_derivative_of_E_prime(cfg):
+    """dE'/dt = -lambda P34 E' (eq. 33) against a finite difference along the kinematic loop."""
+    g, cam = cfg.geometry, cfg.camera
+    goal = cfg.goal_pose()
+    rng = np.random.default_rng(5)
+    p_CA_hat = cam.X_CW.apply(g.p_WA) + 0.01 * st.perturbation_directions(rng, 1)[0]
+    loop = lin.ServoLoop(g, cam, goal, p_CA_hat=p_CA_hat, gain=1.3)
+    X = Pose(rotation_from_rotvec([2e-4, -1e-4, 3e-4]) @ goal.R, goal.p + [3e-4, -2e-4, 1e-4])
+    u_d = st.legs_in_camera(g, cam, goal.R[None], goal.p[None]).u_C[0]
+
+    def E_prime(X):
+        t = st.legs_in_camera(g, cam, X.R[None], X.p[None])
+        return -loop.leg_velocity_command(X) / loop.gain, t
+
+    def moved(X, dt):
+        v = loop.platform_velocity(X)
+        return Pose(rotation_from_rotvec(v[3:] * dt) @ X.R, X.p + v[:3] * dt)
+
+    e0, t0 = E_prime(X)
+    dt = 1e-5
+    d_num = (E_prime(moved(X, dt))[0] - E_prime(moved(X, -dt))[0]) / (2 * dt)
+    P34 = st.condition_matrices(t0, t0.u_C, p_CA_hat[None], t0.q, u_d[None])["34"][0]
+    np.testing.assert_allclose(d_num, -loop.gain * P34 @ e0, rtol=2e-2, atol=1e-3 * np.abs(e0).max())
+    assert np.abs(leg_errors(t0.u_C[0], u_d)).max() > 1e-5  # away from the goal: the check is not trivial
+
+
+@pytest.mark.parametrize("gain, legs", [(1.0, (0, 1, 2, 3, 4, 5)), (2.5, (0, 2, 4))])
+def test_linearized_loop_has_rate_minus_lambda(cfg, gain, legs):
+    loop = lin.ServoLoop(cfg.geometry, cfg.camera, cfg.goal_pose(), gain=gain, legs=legs)
+    ev = lin.continuous_eigenvalues(loop)
+    assert len(ev) == 6
+    np.testing.assert_allclose(ev, -gain, rtol=1e-3)  # well inside the required 1 %
+    T = 0.02
+    _, rates = lin.sampled_eigenvalues(loop, T)
+    np.testing.assert_allclose(rates.real, np.log(1 - gain * T) / T, rtol=1e-4)
+    assert abs(rates.real.mean() + gain) > 0.9 * 0.5 * gain**2 * T  # the sampled rate is NOT -lambda
+
+
+def test_linearized_eigenvalues_are_minus_lambda_times_those_of_P34(cfg):
+    g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
+    rng = np.random.default_rng(7)
+    for r in (0.01, 0.05):
+        p_CA_hat = cam.X_CW.apply(g.p_WA) + r * st.perturbation_directions(rng, 1)[0]
+        loop = lin.ServoLoop(g, cam, goal, p_CA_hat=p_CA_hat, gain=1.0)
+        ev = lin.continuous_eigenvalues(loop)
+        t = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
+        P34 = st.condition_matrices(t, t.u_C, p_CA_hat[None], t.q, t.u_C)["34"][0]
+        expected = -np.linalg.eigvals(P34)
+        key = lambda z: (round(z.real, 5), round(z.imag, 5))  # noqa: E731
+        np.testing.assert_allclose(sorted(ev, key=key), sorted(expected, key=key), atol=1e-5)
+        assert np.max(np.abs(ev + 1.0)) > 1e-3  # the calibration error does move the rates
+        # A positive margin bounds the real parts: Re(eig(P)) >= smallest eig of the symmetric part.
+        assert np.max(ev.real) <= -st.positivity_margin(P34) + 1e-9
+
+
+def test_robustness_radius_brackets_the_failure(cfg, sample):
+    _, _, true = sample
+    u_d = goal_directions(cfg, true.u_C.shape)
+    dirs = st.perturbation_directions(np.random.default_rng(2), 4)
+    r, radii, curve = st.robustness_radius(true, true.u_C, true.q, u_d, dirs, tolerance=1e-4)
+    assert 0 < r < radii[-1]
+    assert curve[0] == pytest.approx(1.0)
+    worst = lambda rr: min(st.worst_margin_for_error(true, true.u_C, true.q, u_d, dirs, rr)[c] for c in ("35", "36"))  # noqa: E731
+    assert worst(r) > 0 > worst(r + 2e-4)
+
+
+def test_kinematic_loop_converges_to_the_goal(cfg):
+    goal = cfg.goal_pose()
+    loop = lin.ServoLoop(cfg.geometry, cfg.camera, goal, gain=2.0)
+    poses = lin.simulate(loop, cfg.geometry.home_pose(), 0.02, 3.0)
+    e0 = np.linalg.norm(poses[0].p - goal.p)
+    e1 = np.linalg.norm(poses[-1].p - goal.p)
+    assert e1 < 0.05 * e0  # exp(-2 * 3) ~ 0.0025 ideally
+
+
+def run(args, capsys):
+    code = main(args)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--calib-error-mm", "nan"], "--calib-error-mm must be a non-negative number"),
+        (["--noise-deg", "-1"], "--noise-deg must be a non-negative number"),
+        (["--samples", "0"], "--samples and --directions must be at least 1"),
+        (["--z", "1.0", "2.0"], "no pose with all legs within the stroke"),
+    ],
+)
+def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
+    code, out, err = run(["stability", "--out", str(tmp_path / "o"), *args], capsys)
+    assert code == 2
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_small_run_writes_json_and_figures(tmp_path, capsys):
+    conf = tmp_path / "c.toml"
+    conf.write_text("[scenario]\nduration = 0.5\n")
+    out = tmp_path / "o"
+    code, stdout, _ = run(["stability", "--config", str(conf), "--samples", "15", "--directions", "2",
+                           "--calib-error-mm", "3", "--noise-deg", "0.05", "--json", "--out", str(out)], capsys)
+    assert code == 0
+    data = json.loads((out / "stability.json").read_text())
+    assert json.loads(stdout) == data
+    for key in ("condition_35_min_margin", "condition_36_min_margin", "fraction_of_workspace_stable",
+                "robustness_radius_mm", "linearized_eigenvalues"):
+        assert key in data
+    assert 0 < data["condition_35_min_margin"] < 1 and data["fraction_of_workspace_stable"] == 1.0
+    np.testing.assert_allclose(np.array(data["linearized_eigenvalues_perfect_calibration"])[:, 0], -1.0, rtol=1e-3)
+    for f in data["figures"]:
+        assert (out / f).stat().st_size > 1000
