@@ -330,14 +330,15 @@ def i4_step1(views: list[LockedActuatorViews], q02_a_priori: float) -> I4Step1:
     return I4Step1(A - q[:, None] * x, R_CB, np.concatenate(residuals))
 
 
-def i4_step2(s1: I4Step1, a_priori: I4Parameters) -> tuple[float, float, float, float]:
-    """Section V-C 2: (q02, q03, q04, H) minimizing F1 (eq. 8) on V = (A1A2, A1A3, A1A4) at encoder zero."""
-    meas = _pair_products(s1.A0_C[1:] - s1.A0_C[0])
+def i4_step2(s1: list[I4Step1], a_priori: I4Parameters) -> tuple[float, float, float, float]:
+    """Section V-C 2: (q02, q03, q04, H) minimizing F1 (eq. 8), summed over the camera locations, on
+    V = (A1A2, A1A3, A1A4) at encoder zero."""
+    meas = [_pair_products(s.A0_C[1:] - s.A0_C[0]) for s in s1]
 
     def residuals(t):
         q02, q03, q04, H = t
-        V = np.array([[q02, 0.0, 0.0], [q03, 2 * H, 0.0], [q04, 2 * H, 0.0]])
-        return meas - _pair_products(V)
+        model = _pair_products(np.array([[q02, 0.0, 0.0], [q03, 2 * H, 0.0], [q04, 2 * H, 0.0]]))
+        return np.concatenate([m - model for m in meas])
 
     sol = least_squares(residuals, [a_priori.q02, a_priori.q03, a_priori.q04, a_priori.H], **_TIGHT)
     return tuple(float(v) for v in sol.x)
@@ -351,19 +352,20 @@ def i4_as_location(s1: I4Step1) -> LocationStep1:
 I4_INVARIANT_PAIRS = {(0, 1), (2, 3)}
 
 
-def i4_step3(s1: I4Step1, views: PoseSetViews, L0: float) -> float:
+def i4_step3(s1: list[I4Step1], views: list[PoseSetViews], L0: float) -> float:
     """Section V-C 3: the one length L from F2 (eq. 14) on the invariant distances ||B1B2||, ||B3B4||."""
-    L = step3_lengths([i4_as_location(s1)], [views], np.full(4, L0), pairs_of=lambda _: I4_INVARIANT_PAIRS, shared_length=True)
+    L = step3_lengths([i4_as_location(s) for s in s1], views, np.full(4, L0), pairs_of=lambda _: I4_INVARIANT_PAIRS, shared_length=True)
     return float(L[0])
 
 
-def i4_step4(s1: I4Step1, views: PoseSetViews, L: float, H: float) -> tuple[float, float]:
+def i4_step4(s1: list[I4Step1], views: list[PoseSetViews], L: float, H: float) -> tuple[float, float]:
     """Section V-C 4: S from F3 (eq. 16) on ||B1B2|| = ||B3B4|| = 2S (closed form 4S^2 = mean d^2),
-    S' from eq. (25): S' = H + L (u_3 - u_1) . y_B / 2 (and legs 2, 4), averaged over the pose set."""
-    B = _B_in_camera(i4_as_location(s1), views, np.full(4, L))
-    d2 = _pair_sq_distances(B, sorted(I4_INVARIANT_PAIRS))
-    S = 0.5 * np.sqrt(np.mean(d2))
-    y = s1.R_CB[:, 1]
-    du = np.concatenate([views.u_C[:, 2] - views.u_C[:, 0], views.u_C[:, 3] - views.u_C[:, 1]]) @ y
-    S_prime = H + 0.5 * L * np.mean(du)
+    S' from eq. (25): S' = H + L (u_3 - u_1) . y_B / 2 (and legs 2, 4), averaged over the pose sets."""
+    d2, du = [], []
+    for s, pv in zip(s1, views):
+        B = _B_in_camera(i4_as_location(s), pv, np.full(4, L))
+        d2.append(_pair_sq_distances(B, sorted(I4_INVARIANT_PAIRS)).reshape(-1))
+        du.append(np.concatenate([pv.u_C[:, 2] - pv.u_C[:, 0], pv.u_C[:, 3] - pv.u_C[:, 1]]) @ s.R_CB[:, 1])
+    S = 0.5 * np.sqrt(np.mean(np.concatenate(d2)))
+    S_prime = H + 0.5 * L * np.mean(np.concatenate(du))
     return float(S), float(S_prime)

@@ -1,0 +1,292 @@
+"""The 2005 paper's experiment in simulation: observe the legs, run the four steps, evaluate (Section V-D, V-E).
+
+The simulator knows the true mechanism and the camera poses; the calibration sees only the
+image lines, the encoders and the a-priori model. One numpy Generator (from --seed) drives every
+random draw: poses, image noise, line orientations, calibration-board noise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from analysis import leg_calibration as lc
+from analysis.identifiability import I4_COUNTS, check_plan
+from models.camera import CameraModel, look_at
+from models.errors import CalibrationError
+from models.mechanism import Mechanism, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
+from models.mechanism_i4 import (
+    PARAMETER_NAMES,
+    TABLE_II_A_PRIORI,
+    TABLE_II_IDENTIFIED,
+    I4Parameters,
+    i4_forward_kinematics,
+    i4_mechanism,
+    i4_plate_points,
+)
+from models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
+from models.pose import Pose
+from models.so3 import rotation_angle_between, rotation_from_rotvec, unit
+
+MECHANISMS = ("i4", "hexaglide")
+BOARD_NOISE_STD = 0.2e-3  # m, calibration-board displacement noise (Section V-E)
+
+
+# ---------------------------------------------------------------- platforms (how the end-effector moves)
+
+@dataclass(frozen=True)
+class RigidPlatform:
+    """A rigid end-effector: configurations are poses X_BE sampled around `nominal`."""
+
+    p_EB: np.ndarray
+    nominal: Pose
+    position_spread: float = 0.08
+    angle_spread: float = 0.15
+
+    def points(self, X_BE: Pose) -> np.ndarray:
+        return rigid_platform_points(self.p_EB, X_BE)
+
+    def sample(self, rng: np.random.Generator) -> Pose:
+        R = rotation_from_rotvec(rng.uniform(-self.angle_spread, self.angle_spread, 3))
+        return Pose(R @ self.nominal.R, self.nominal.p + rng.uniform(-self.position_spread, self.position_spread, 3))
+
+    def translated(self, X_BE: Pose, t_B: np.ndarray) -> Pose:
+        return Pose(X_BE.R, X_BE.p + t_B)
+
+
+@dataclass(frozen=True)
+class I4Plate:
+    """The I4 travelling plate: configurations x = (X, Y, Z, delta) sampled in a box around `nominal`."""
+
+    params: I4Parameters
+    nominal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.5, 0.75, 0.0]))
+    spread: np.ndarray = field(default_factory=lambda: np.array([0.25, 0.12, 0.08, 0.06]))
+
+    def points(self, x: np.ndarray) -> np.ndarray:
+        return i4_plate_points(self.params, x)
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        return self.nominal + rng.uniform(-1.0, 1.0, 4) * self.spread
+
+    def translated(self, x: np.ndarray, t_B: np.ndarray) -> np.ndarray:
+        return np.asarray(x) + np.array([t_B[0], t_B[1], t_B[2], 0.0])
+
+
+# ---------------------------------------------------------------- observation
+
+@dataclass(frozen=True)
+class Simulation:
+    """The true mechanism, how it moves, and the camera locations (poses unknown to the method)."""
+
+    mechanism: Mechanism
+    platform: RigidPlatform | I4Plate
+    cameras: tuple[CameraModel, ...]
+    observed: tuple[tuple[int, ...], ...]  # N_alpha
+    amplitude_rad: float
+
+
+def observe(sim: Simulation, alpha: int, config, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Encoders q (n,) and, for the legs N_alpha, bar axes u_C, M_C (n_alpha, m, 3) from the image lines (eq. 1-3)."""
+    mech, cam, legs = sim.mechanism, sim.cameras[alpha], list(sim.observed[alpha])
+    p_BB = sim.platform.points(config)
+    q = mech.actuator_positions(p_BB)
+    start, end = mech.bars(q, p_BB)
+    s_C, e_C = cam.X_CW.apply(start[legs]).reshape(-1, 3), cam.X_CW.apply(end[legs]).reshape(-1, 3)
+    edges = measure_bar_edges(cam, s_C, e_C, mech.bar_radius, sim.amplitude_rad, rng)
+    edges = orient_edges(edges, 0.5 * (s_C + e_C))
+    u, M = bar_axis_from_edges(edges, mech.bar_radius, e_C - s_C)
+    shape = (len(legs), start.shape[1], 3)
+    return q, u.reshape(shape), M.reshape(shape)
+
+
+def locked_configurations(sim: Simulation, leg: int, q_lock: float, count: int, rng) -> list:
+    """Step 1, stage 1: `count` end-effector configurations with actuator `leg` at q_lock.
+
+    A random configuration is translated along w_leg by q_lock - q_leg, which moves q_leg by exactly that.
+    """
+    out = []
+    for _ in range(count):
+        c = sim.platform.sample(rng)
+        q = sim.mechanism.actuator_positions(sim.platform.points(c))
+        out.append(sim.platform.translated(c, (q_lock - q[leg]) * sim.mechanism.w_B[leg]))
+    return out
+
+
+def step1_views(sim: Simulation, alpha: int, leg: int, q_positions, images: int, rng) -> list[lc.LockedActuatorViews]:
+    """The images of one leg with its actuator locked at each of q_positions, seen from location alpha."""
+    slot = sim.observed[alpha].index(leg)
+    views = []
+    for q_lock in q_positions:
+        obs = [observe(sim, alpha, c, rng) for c in locked_configurations(sim, leg, q_lock, images, rng)]
+        views.append(lc.LockedActuatorViews(q_lock, np.array([o[1][slot] for o in obs]), np.array([o[2][slot] for o in obs])))
+    return views
+
+
+def pose_set_views(sim: Simulation, alpha: int, configs: list, rng) -> lc.PoseSetViews:
+    """The pose set of steps 2-4 seen from location alpha; a leg's direction is the mean of its bars' (parallel) axes."""
+    obs = [observe(sim, alpha, c, rng) for c in configs]
+    return lc.PoseSetViews(sim.observed[alpha], np.array([o[0] for o in obs]), unit(np.array([o[1].mean(axis=1) for o in obs])))
+
+
+# ---------------------------------------------------------------- cameras
+
+def i4_cameras(count: int, H: float) -> tuple[CameraModel, ...]:
+    """1024x768 camera with a 3.6 mm lens (fx ~ 780 px) on the base below the actuators, looking at the plate."""
+    cams = []
+    for a in range(count):
+        pos = np.array([0.25 * (a - (count - 1) / 2), H - 0.1 * a, -1.9])
+        cams.append(CameraModel(1024, 768, 780.0, 780.0, 511.5, 383.5, look_at(pos, pos + [0.0, 0.05 * a, 2.0], up_W=(0.0, 1.0, 0.0))))
+    return tuple(cams)
+
+
+def hexaglide_cameras(count: int) -> tuple[CameraModel, ...]:
+    """Cameras below the platform on a circle, each looking up at the rails."""
+    cams = []
+    for a in range(count):
+        phi = -np.pi / 2 + 2 * np.pi * a / max(count, 1) * (0.5 if count == 2 else 1.0)
+        pos = np.array([0.6 * np.cos(phi), 0.6 * np.sin(phi), 1.9])
+        cams.append(CameraModel(1024, 768, 700.0, 700.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.25], up_W=(1.0, 0.0, 0.0))))
+    return tuple(cams)
+
+
+def hexaglide_plan(count: int) -> tuple[tuple[int, ...], ...]:
+    """Legs seen from each location: all six for one location, else five consecutive legs per location."""
+    if count == 1:
+        return ((0, 1, 2, 3, 4, 5),)
+    return tuple(tuple(sorted((a + i) % 6 for i in range(5))) for a in range(count))
+
+
+# ---------------------------------------------------------------- the I4 experiment
+
+def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
+           truth: I4Parameters = TABLE_II_IDENTIFIED, a_priori: I4Parameters = TABLE_II_A_PRIORI, progress=None) -> dict:
+    """Section V: truth = Table II identified values, model = a-priori values; steps 1-4; displacement evaluation."""
+    observed = tuple((0, 1, 2, 3) for _ in range(camera_locations))
+    check_plan(4, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=1,
+               pose_set_size=pose_set_size, needs_transforms=False, reduced=I4_COUNTS)
+    rng = np.random.default_rng(seed)
+    platform = I4Plate(truth)
+    sim = Simulation(i4_mechanism(truth), platform, i4_cameras(camera_locations, truth.H), observed, noise_rad)
+    q_nominal = sim.mechanism.actuator_positions(platform.points(platform.nominal))
+    s1, views, residuals = [], [], []
+    configs = [platform.sample(rng) for _ in range(pose_set_size)]
+    for alpha in range(camera_locations):
+        if progress:
+            progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images")
+        legs = [step1_views(sim, alpha, j, [q_nominal[j]], images_per_locked_actuator, rng)[0] for j in range(4)]
+        s = lc.i4_step1(legs, a_priori.q02)
+        s1.append(s)
+        residuals.append(s.residuals)
+        views.append(pose_set_views(sim, alpha, configs, rng))
+    if progress:
+        progress("steps 2-4")
+    q02, q03, q04, H = lc.i4_step2(s1, a_priori)
+    L = lc.i4_step3(s1, views, a_priori.L)
+    S, S_prime = lc.i4_step4(s1, views, L, H)
+    identified = I4Parameters(H=H, q02=q02, q03=q03, q04=q04, S=S, S_prime=S_prime, L=L)
+    gaps_before = displacement_gaps(truth, a_priori, configs, rng)
+    gaps_after = displacement_gaps(truth, identified, configs, rng)
+    res = np.concatenate(residuals)
+    errors = np.abs(identified.as_array() - truth.as_array())
+    return {
+        "mechanism": "i4",
+        "parameters": {n: {"a_priori": getattr(a_priori, n), "identified": getattr(identified, n), "truth": getattr(truth, n)} for n in PARAMETER_NAMES},
+        "max_parameter_error_mm": 1e3 * float(errors.max()),
+        "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(res**2))),
+        "displacement_gap_mean_um_before": 1e6 * float(gaps_before.mean()),
+        "displacement_gap_mean_um_after": 1e6 * float(gaps_after.mean()),
+        "displacement_gap_std_mm_before": 1e3 * float(gaps_before.std(ddof=1)),
+        "displacement_gap_std_mm_after": 1e3 * float(gaps_after.std(ddof=1)),
+        "displacement_pairs": int(len(gaps_after)),
+    }
+
+
+def displacement_gaps(truth: I4Parameters, model: I4Parameters, configs: list, rng) -> np.ndarray:
+    """Section V-E: for every pair of poses, board-measured displacement of E (true + N(0, 0.2 mm))
+    minus the displacement given by the direct kinematic model with `model` and the recorded encoders."""
+    mech = i4_mechanism(truth)
+    q = [mech.actuator_positions(i4_plate_points(truth, c)) for c in configs]
+    E_true = np.array([c[:3] for c in configs])
+    E_model = np.array([i4_forward_kinematics(model, qk, c)[:3] for qk, c in zip(q, configs)])
+    i, j = np.triu_indices(len(configs), 1)
+    measured = np.linalg.norm(E_true[j] - E_true[i], axis=1) + rng.normal(0.0, BOARD_NOISE_STD, len(i))
+    return measured - np.linalg.norm(E_model[j] - E_model[i], axis=1)
+
+
+# ---------------------------------------------------------------- the Hexaglide-like experiment
+
+def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images_per_locked_actuator: int = 5, pose_set_size: int = 20, progress=None) -> dict:
+    """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22)."""
+    observed = hexaglide_plan(camera_locations)
+    check_plan(6, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=2, pose_set_size=pose_set_size)
+    rng = np.random.default_rng(seed)
+    design, p_EB_design = hexaglide_like()
+    truth, p_EB_truth = perturbed(design, p_EB_design, rng)
+    platform = RigidPlatform(p_EB_truth, Pose(np.eye(3), [0.0, 0.0, 0.55]))
+    sim = Simulation(truth, platform, hexaglide_cameras(camera_locations), observed, noise_rad)
+    q_nominal = truth.actuator_positions(platform.points(platform.nominal))
+    prior_B, prior_EB, _, _ = in_intrinsic_frames(design, p_EB_design)
+    true_B, true_EB, X_oB, X_oE = in_intrinsic_frames(truth, p_EB_truth)
+    locations, views, residuals, configs = [], [], [], [platform.sample(rng) for _ in range(pose_set_size)]
+    for alpha, legs in enumerate(observed):
+        if progress:
+            progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {list(legs)}")
+        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - 0.05, q_nominal[j] + 0.05], images_per_locked_actuator, rng)) for j in legs]
+        residuals += [p.residuals for p in per_leg]
+        locations.append(lc.LocationStep1(legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]), np.array([p.v_C for p in per_leg])))
+        views.append(pose_set_views(sim, alpha, configs, rng))
+    if progress:
+        progress("steps 2-4")
+    base = lc.step2_base_frame(locations, prior_B)
+    lengths = lc.step3_lengths(locations, views, prior_B.lengths)
+    p_EB = lc.step4_platform_points(locations, views, lengths, prior_EB)
+    pose_errors = []
+    for loc, pv in zip(locations, views):
+        X_CB = lc.camera_to_base(loc, pv, base)
+        for X_CE, c in zip(lc.camera_to_end_effector(loc, pv, lengths, p_EB), configs):
+            X_BE_true = X_oB.inverse() @ c @ X_oE
+            X_BE = X_CB.inverse() @ X_CE
+            pose_errors.append((np.linalg.norm(X_BE.p - X_BE_true.p), rotation_angle_between(X_BE.R, X_BE_true.R)))
+    params = hexaglide_parameters(prior_B, prior_EB, "a_priori")
+    for key, val in hexaglide_parameters(replace(base, lengths=lengths), p_EB, "identified").items():
+        params[key].update(val)
+    for key, val in hexaglide_parameters(true_B, true_EB, "truth").items():
+        params[key].update(val)
+    pos = [abs(p["identified"] - p["truth"]) for k, p in params.items() if not k.startswith("w")]
+    ang = [abs(p["identified"] - p["truth"]) for k, p in params.items() if k.startswith("w")]
+    res = np.concatenate(residuals)
+    pe = np.array(pose_errors)
+    return {
+        "mechanism": "hexaglide",
+        "observed_legs": [list(l) for l in observed],
+        "parameters": params,
+        "max_parameter_error_mm": 1e3 * float(max(pos)),
+        "max_axis_component_error_mrad": 1e3 * float(max(ang)),
+        "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(res**2))),
+        "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
+        "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
+    }
+
+
+def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
+    """Named parameters in the intrinsic frames (legs numbered from 1 as in the paper); the coordinates
+    fixed by the frame definitions (A_1^0 = 0, A_2^0 on x, A_3^0 in (x, y); same for B) are left out."""
+    out = {}
+    fixed = {(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)}
+    for j in range(mech.n_legs):
+        for c, axis in enumerate("xyz"):
+            if (j, c) not in fixed:
+                out[f"A0_{j + 1}.{axis}"] = {label: float(mech.p_BA0[j, c])}
+                out[f"B_{j + 1}.{axis}"] = {label: float(p_EB[j, c])}
+            out[f"w_{j + 1}.{axis}"] = {label: float(mech.w_B[j, c])}
+        out[f"L_{j + 1}"] = {label: float(mech.lengths[j])}
+    return out
+
+
+def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, progress=None) -> dict:
+    """Dispatch on the mechanism name; raise CalibrationError for an unknown one."""
+    if mechanism == "i4":
+        return run_i4(noise_rad, seed, camera_locations, progress=progress)
+    if mechanism == "hexaglide":
+        return run_hexaglide(noise_rad, seed, camera_locations, progress=progress)
+    raise CalibrationError(f"unknown mechanism '{mechanism}' (choose from {', '.join(MECHANISMS)})")
