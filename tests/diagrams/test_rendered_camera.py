@@ -1,0 +1,138 @@
+"""Rendered camera: VTK frames of the real plant, tracked edges vs the exact projection (eq. 15-16).
+
+The label image (never seen by the tracker) tells which legs are fully visible or occluded.
+"""
+import numpy as np
+import pytest
+
+from models.camera import observe_legs
+from models.pose import Pose
+from models.so3 import rotation_from_rotvec
+
+pytest.importorskip("pydrake")
+
+from diagrams.posed_legs_scene import Occluder, PosedLegsScene  # noqa: E402
+from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings  # noqa: E402
+
+
+def angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+
+
+def poses(cfg):
+    home = cfg.geometry.home_pose()
+    goal = cfg.goal_pose()
+    mid = Pose(rotation_from_rotvec(np.deg2rad([4.0, -3.0, 5.0])) @ home.R, home.p + [0.01, -0.01, 0.06])
+    return [home, mid, goal]
+
+
+def visible_fraction(cfg, scene, labels, obs, i, length):
+    """Share of the tube's exact silhouette (shrunk by 2 px) that shows the tube's label."""
+    cam = cfg.camera
+    ends = cam.project(np.stack([obs.p_CA[i], obs.p_CA[i] + length * obs.u_C[i]]))
+    lines = [cam.line_to_pixels(e) for e in obs.edges[i]]
+    t = np.linspace(0.05, 0.95, 60)[:, None]
+    axis_pts = ends[0] + t * (ends[1] - ends[0])
+    samples = []
+    for s in np.linspace(0.1, 0.9, 5):
+        # points between the two edges: move from the axis towards each edge, stopping 2 px inside
+        for l in lines:
+            d = -(axis_pts @ l[:2] + l[2])  # distance from each axis point to the edge
+            samples.append(axis_pts + s * (d[:, None] - 2.0) * l[:2])
+    pts = np.round(np.concatenate(samples)).astype(int)
+    inside = (pts[:, 0] >= 0) & (pts[:, 0] < cam.width) & (pts[:, 1] >= 0) & (pts[:, 1] < cam.height)
+    hits = labels[pts[inside, 1], pts[inside, 0]] == scene.leg_labels[i]
+    return hits.sum() / len(pts)
+
+
+@pytest.fixture(scope="module")
+def scene(cfg):
+    return PosedLegsScene(cfg)
+
+
+def tracked(cfg, scene, X, start):
+    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
+    core.reset(start)
+    rgba, labels = scene.render(X, label=True)
+    return core.track(rgba), labels
+
+
+def test_fully_visible_legs_within_a_fifth_of_a_degree(cfg, scene):
+    errors = []
+    for X in poses(cfg):
+        # Start the tracker from a slightly different pose: the prediction is a few pixels off.
+        start = Pose(rotation_from_rotvec(np.deg2rad([0.4, 0.0, 0.0])) @ X.R, X.p - [0, 0, 0.003])
+        res, labels = tracked(cfg, scene, X, start)
+        obs = observe_legs(cfg.geometry, cfg.camera, X)
+        for i in range(6):
+            if visible_fraction(cfg, scene, labels, obs, i, scene.observed_length) > 0.99:
+                assert res.valid[i], f"fully visible leg {i} not tracked"
+                errors.append(angle_deg(res.edges[i], obs.edges[i]))
+    errors = np.concatenate(errors)
+    assert len(errors) >= 8
+    assert errors.mean() < 0.2 and errors.mean() < 0.05  # measured ~0.01 deg
+    assert errors.max() < 0.2
+
+
+def occluder_over_leg(cfg, i, along, length, scene_length):
+    """A box between the camera and the tube of leg i, centred at `along` (fraction of the tube), `length` m along it."""
+    g, X = cfg.geometry, cfg.geometry.home_pose()
+    from models.hexapod import inverse_kinematics
+
+    from diagrams.plant import frame_with_z_along
+
+    u_W = inverse_kinematics(g, X)[1][i]
+    P = g.p_WA[i] + along * scene_length * u_W
+    C = cfg.camera.X_WC.p
+    centre = P + 0.35 * (C - P)
+    return Occluder(Pose(frame_with_z_along(u_W), centre), (0.05, 0.05, length))
+
+
+@pytest.mark.parametrize("covered, expect_valid", [(0.8, False), (0.2, True)])
+def test_occluded_leg_is_flagged_or_measured_from_its_visible_part(cfg, scene, covered, expect_valid):
+    leg = 0
+    X = cfg.geometry.home_pose()
+    # Boxes 35 % of the way to the camera look (1/0.65) larger than the part of the tube they hide.
+    box = occluder_over_leg(cfg, leg, 0.5, 0.65 * covered * scene.observed_length, scene.observed_length)
+    occluded = PosedLegsScene(cfg, occluders=(box,))
+    res, labels = tracked(cfg, occluded, X, X)
+    obs = observe_legs(cfg.geometry, cfg.camera, X)
+    shown = visible_fraction(cfg, occluded, labels, obs, leg, occluded.observed_length)
+    assert shown < 1.0 - 0.7 * covered  # the occlusion really happened (label image)
+    assert res.valid[leg] == expect_valid
+    if expect_valid:
+        assert np.max(angle_deg(res.edges[leg], obs.edges[leg])) < 0.2
+    else:
+        assert np.all(res.edges[leg] == 0.0)
+
+
+def test_rendered_camera_in_a_diagram_is_a_drop_in_for_leg_camera(cfg):
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from diagrams.plant import add_actuated_hexapod
+    from diagrams.rendered_camera import add_rendered_leg_camera
+
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    source = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    builder.Connect(source.get_output_port(), hexapod.command_input)
+    cam = add_rendered_leg_camera(builder, hexapod, cfg, rate_hz=20.0)
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    goal = cfg.goal_pose()
+    hexapod.set_initial_pose(context, goal)
+    cam.initialize(context, goal)  # tracking starts from the pose actually set
+    simulator.Initialize()
+    simulator.AdvanceTo(0.12)
+    tracker_context = cam.tracker.GetMyContextFromRoot(context)
+    edges = cam.leg_edges_output.Eval(tracker_context)
+    visibility = cam.leg_visibility_output.Eval(tracker_context)
+    uncertainty = cam.leg_edge_uncertainty_output.Eval(tracker_context)
+    assert edges.shape == (36,) and visibility.shape == (6,) and uncertainty.shape == (12,)
+    assert cam.tracker.frames in (2, 3)  # 20 Hz over 0.12 s: frames at 0, 0.05, 0.10
+    obs = observe_legs(cfg.geometry, cfg.camera, hexapod.platform_pose(context))
+    assert np.all(visibility == 1.0)
+    assert np.mean(angle_deg(edges.reshape(6, 2, 3), obs.edges)) < 0.05
+    assert np.all(uncertainty > 0.0) and np.all(uncertainty < np.deg2rad(0.1))
