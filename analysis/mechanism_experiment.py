@@ -40,8 +40,8 @@ class RigidPlatform:
 
     p_EB: np.ndarray
     nominal: Pose
-    position_spread: float = 0.08
-    angle_spread: float = 0.15
+    position_spread: float = 0.04
+    angle_spread: float = 0.10
 
     def points(self, X_BE: Pose) -> np.ndarray:
         return rigid_platform_points(self.p_EB, X_BE)
@@ -222,7 +222,7 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
     rng = np.random.default_rng(seed)
     design, p_EB_design = hexaglide_like()
     truth, p_EB_truth = perturbed(design, p_EB_design, rng)
-    platform = RigidPlatform(p_EB_truth, Pose(np.eye(3), [0.0, 0.0, 0.55]))
+    platform = RigidPlatform(p_EB_truth, Pose(np.eye(3), [0.0, 0.0, 0.5]))
     sim = Simulation(truth, platform, hexaglide_cameras(camera_locations), observed, noise_rad)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_intrinsic_frames(design, p_EB_design)

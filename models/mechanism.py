@@ -137,7 +137,7 @@ def hexaglide_like(bar_radius: float = 0.012) -> tuple[Mechanism, np.ndarray]:
 
     Six parallel rails along x in the plane z = 0 (y = -0.55, -0.45, -0.05, 0.05, 0.45, 0.55 m),
     legs of 0.75 m, the two of a pair leaning opposite ways along x (branch -1, +1), platform joints on a 0.15 m
-    hexagon-like pattern, platform at about z = 0.55 m. Returns (mechanism, p_EB).
+    hexagon-like pattern, platform at about z = 0.5 m. Returns (mechanism, p_EB).
     """
     rail_y = np.array([-0.55, -0.45, -0.05, 0.05, 0.45, 0.55])
     p_BA0 = np.stack([np.array([-0.6, 0.5, -0.55, 0.55, -0.5, 0.6]), rail_y, np.zeros(6)], axis=1)

@@ -53,7 +53,7 @@ TABLE_II_A_PRIORI = I4Parameters(H=0.5000, q02=1.5705, q03=1.2190, q04=2.8700, S
 TABLE_II_IDENTIFIED = I4Parameters(H=0.4985, q02=1.5675, q03=1.2190, q04=2.7867, S=0.1598, S_prime=0.1602, L=1.0213)
 
 BAR_HALF_SPACING = 0.05   # b: half the small side of a parallelogram (m), not a calibrated parameter
-BAR_RADIUS = 0.008        # radius of a parallelogram bar (m)
+BAR_RADIUS = 0.010        # radius of a parallelogram bar (m)
 BRANCH = np.array([-1.0, 1.0, -1.0, 1.0])
 
 
