@@ -38,7 +38,7 @@ def singular_values_extremes(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def shift_twist_reference(J: np.ndarray, p_new_old: np.ndarray) -> np.ndarray:
     """J (..., m, 6) acting on (v_old, omega) -> the same map acting on (v_new, omega), v at another point.
 
-    v_old = v_new + omega x p_new_old, where p_new_old goes from the new point to the old one.
+    v_old = v_new + omega x p_new_old, where p_new_old (..., 3) goes from the new point to the old one.
     """
     from models.so3 import skew
 
