@@ -41,6 +41,25 @@ def box_from_args(args, geometry):
     return WorkspaceBox(low, high)
 
 
+def setup(args, check):
+    """Common start of the analysis commands: validate flags, load the configuration, box and seed."""
+    from models.config import load_config
+
+    check(args)
+    cfg = load_config(args.config)
+    box = box_from_args(args, cfg.geometry)
+    return cfg, box, cfg.seed if args.seed is None else args.seed
+
+
+def emit(args, name: str, result: dict, text) -> int:
+    """Write {args.out}/{name}.json atomically; print it (--json) or the text summary `text(result)`."""
+    from models.io import to_json_text, write_json_atomic
+
+    write_json_atomic(f"{args.out}/{name}.json", result)
+    print(to_json_text(result), end="") if args.json else print(text(result))
+    return 0
+
+
 def add_arguments(p):
     p.add_argument("--resolution", type=int, default=7, help="grid values per axis (default 7: 117 649 poses)")
     add_box_arguments(p)
@@ -71,16 +90,11 @@ def _check(args):
 
 def run(args) -> int:
     from analysis.singularity import MEASURES, direction_ambiguity_search, pose_grid, scan_measures, summarize_scan
-    from models.config import load_config
     from models.errors import ConfigError
     from models.hexapod import inverse_kinematics_batch, within_stroke
-    from models.io import to_json_text, write_json_atomic
 
-    _check(args)
-    cfg = load_config(args.config)
+    cfg, box, seed = setup(args, _check)
     g, cam = cfg.geometry, cfg.camera
-    box = box_from_args(args, g)
-    seed = cfg.seed if args.seed is None else args.seed
     R, p, _ = pose_grid(box, args.resolution)
     if not within_stroke(g, inverse_kinematics_batch(g, R, p)[0]).any():
         raise ConfigError(
@@ -122,15 +136,8 @@ def run(args) -> int:
         "seed": seed,
         "config": cfg.source,
     }
-    out = args.out
-    figures = _figures(cfg, box, args, out)
-    result["figures"] = figures
-    write_json_atomic(f"{out}/singularity.json", result)
-    if args.json:
-        print(to_json_text(result), end="")
-    else:
-        print(_text(result))
-    return 0
+    result["figures"] = _figures(cfg, box, args, args.out)
+    return emit(args, "singularity", result, _text)
 
 
 def _ambiguity_json(best, best_any, solves, returned):

@@ -47,16 +47,11 @@ def _check(args):
 def run(args) -> int:
     from analysis import linearization as lin
     from analysis import stability as st
-    from analysis.cmd_singularity import box_from_args
+    from analysis.cmd_singularity import emit, setup
     from models.calibration_file import load_calibration
-    from models.config import load_config
-    from models.io import to_json_text, write_json_atomic
 
-    _check(args)
-    cfg = load_config(args.config)
+    cfg, box, seed = setup(args, _check)
     g, cam = cfg.geometry, cfg.camera
-    box = box_from_args(args, g)
-    seed = cfg.seed if args.seed is None else args.seed
     noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
     ctrl = cfg.section("controller")
     legs, gain = list(ctrl["legs"]), float(ctrl["gain"])
@@ -159,14 +154,8 @@ def run(args) -> int:
         "seed": seed,
         "config": cfg.source,
     }
-    out = args.out
-    result["figures"] = _figures(out, margins, result, traj_margins, period)
-    write_json_atomic(f"{out}/stability.json", result)
-    if args.json:
-        print(to_json_text(result), end="")
-    else:
-        print(_text(result))
-    return 0
+    result["figures"] = _figures(args.out, margins, result, traj_margins, period)
+    return emit(args, "stability", result, _text)
 
 
 def _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw):

@@ -6,8 +6,8 @@ import pytest
 
 from analysis import singularity as sg
 from analysis.stability import WorkspaceBox, default_box
-from diagrams.cli import main
 from models.config import load_config
+from tests.analysis.cli_helpers import assert_one_line_error, run
 from models.hexapod import HexapodGeometry, inverse_kinematics_batch
 from models.lines import plucker_from_point_direction
 from models.pose import Pose
@@ -127,12 +127,6 @@ def test_ambiguity_search_on_the_delta_lab_robot_returns_consistent_pairs(cfg):
             assert c.direction_mismatch_rad == pytest.approx(sg.leg_direction_mismatch(g, c.X_first, c.X_second))
 
 
-def run(args, capsys):
-    code = main(args)
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
-
-
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -143,10 +137,7 @@ def run(args, capsys):
     ],
 )
 def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
-    code, out, err = run(["singularity", "--out", str(tmp_path / "o"), *args], capsys)
-    assert code == 2
-    assert message in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "o").exists()
+    assert_one_line_error("singularity", args, message, tmp_path, capsys)
 
 
 def test_cli_small_run_writes_json_and_figures(tmp_path, capsys):

@@ -6,8 +6,8 @@ import pytest
 
 from analysis import linearization as lin
 from analysis import stability as st
-from diagrams.cli import main
 from models.config import load_config
+from tests.analysis.cli_helpers import assert_one_line_error, run
 from models.pose import Pose
 from models.so3 import rotation_from_rotvec
 from models.vision_kinematics import leg_errors
@@ -134,12 +134,6 @@ def test_kinematic_loop_converges_to_the_goal(cfg):
     assert e1 < 0.05 * e0  # exp(-2 * 3) ~ 0.0025 ideally
 
 
-def run(args, capsys):
-    code = main(args)
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
-
-
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -150,10 +144,7 @@ def run(args, capsys):
     ],
 )
 def test_cli_bad_input_one_line_exit_2(tmp_path, capsys, args, message):
-    code, out, err = run(["stability", "--out", str(tmp_path / "o"), *args], capsys)
-    assert code == 2
-    assert message in err and len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "o").exists()
+    assert_one_line_error("stability", args, message, tmp_path, capsys)
 
 
 def test_cli_small_run_writes_json_and_figures(tmp_path, capsys):
