@@ -26,20 +26,37 @@ from models.io import write_json_atomic
 MANIFEST_FORMAT = "legvision-calibration-campaign/1"
 
 
+PATHS = ("kinematic", "diagram")
+
+
+def repetition_seed(seed: int, rep: int) -> int:
+    """The integer seed of repetition `rep` (the camera's Generator is default_rng of it)."""
+    return int(np.random.SeedSequence([int(seed), int(rep)]).generate_state(1, dtype=np.uint64)[0])
+
+
 def repetition_rng(seed: int, rep: int) -> np.random.Generator:
     """The generator of repetition `rep` of a campaign seeded with `seed`."""
-    return np.random.default_rng([int(seed), int(rep)])
+    return np.random.default_rng(repetition_seed(seed, rep))
 
 
 def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: float, seed: int, rep: int,
-                   edges: np.ndarray | None = None) -> dict:
-    """One repetition: noisy edges of all configurations, one estimate, its errors (SI units)."""
-    if edges is None:
+                   path: str = "kinematic", cfg=None) -> dict:
+    """One repetition: noisy edges of all configurations, one estimate, its errors (SI units).
+
+    path "kinematic": poses from forward kinematics (kinematic_edges); "diagram": the Drake plant driven
+    through the configurations, edges from its LegCamera, lengths from its encoders (needs cfg).
+    """
+    q = problem.q
+    if path == "diagram":
+        from diagrams.calibration_procedure import record_extremal_edges
+
+        edges, q, _ = record_extremal_edges(cfg, problem, float(np.rad2deg(amplitude_rad)), repetition_seed(seed, rep))
+    else:
         edges = kinematic_edges(problem, amplitude_rad, repetition_rng(seed, rep))
     g = problem.geometry
     est = estimate_linear(edges, g.leg_radius)
     if method == "refined":
-        est = estimate_refined(edges, problem.q, g.leg_radius, amplitude_rad, initial=est, p_WA_design=g.p_WA)
+        est = estimate_refined(edges, q, g.leg_radius, amplitude_rad, initial=est, p_WA_design=g.p_WA)
     err = est.p_CA - problem.p_CA_true
     result = {"rep": rep, "method": method, "p_CA": est.p_CA, "p_CA_std": est.p_CA_std,
               "point_error_m": np.linalg.norm(err, axis=1), "max_component_error_m": float(np.max(np.abs(err)))}
@@ -50,9 +67,10 @@ def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: floa
     return result
 
 
-def run_chunk(problem: CalibrationProblem, method: str, amplitude_rad: float, seed: int, reps: list[int]) -> list[dict]:
+def run_chunk(problem: CalibrationProblem, method: str, amplitude_rad: float, seed: int, reps: list[int],
+              path: str = "kinematic", cfg=None) -> list[dict]:
     """Several repetitions in one worker (module-level, so process pools and dask can ship it)."""
-    return [run_repetition(problem, method, amplitude_rad, seed, r) for r in reps]
+    return [run_repetition(problem, method, amplitude_rad, seed, r, path, cfg) for r in reps]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -60,8 +78,8 @@ def run_chunk(problem: CalibrationProblem, method: str, amplitude_rad: float, se
 # ---------------------------------------------------------------------------------------------
 
 
-def _manifest(problem, method, noise_deg, seed, config_raw) -> dict:
-    return {"format": MANIFEST_FORMAT, "method": method, "noise_deg": float(noise_deg), "seed": int(seed),
+def _manifest(problem, method, noise_deg, seed, config_raw, path) -> dict:
+    return {"format": MANIFEST_FORMAT, "method": method, "noise_deg": float(noise_deg), "seed": int(seed), "path": path,
             "configurations": list(problem.labels), "config": config_raw or {}}
 
 
@@ -100,7 +118,7 @@ def _prepare_dir(out_dir: Path, manifest: dict, reps: int) -> dict[int, dict]:
     path = out_dir / "campaign.json"
     if path.exists():
         old = _read_json(path, "resume file")
-        keys = ("format", "method", "noise_deg", "seed", "configurations", "config")
+        keys = ("format", "method", "noise_deg", "seed", "path", "configurations", "config")
         if not isinstance(old, dict) or any(old.get(k) != json.loads(json.dumps(manifest[k])) for k in keys):
             raise ConfigError(f"{out_dir} holds a campaign with other settings ({path}); use another --out")
     else:
@@ -160,32 +178,33 @@ def _connect_dask(address: str, timeout_s: float = 5.0):
         raise ConfigError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
 
 
-def _execute(problem, method, amplitude_rad, seed, todo, workers, client, on_done):
+def _execute(problem, method, amplitude_rad, seed, todo, workers, client, on_done, path, cfg):
     """Run the repetitions `todo` (on the dask `client` if given), calling on_done(result) as chunks finish."""
     if client is not None:
         from distributed import as_completed
 
         n_workers = max(1, sum(client.nthreads().values()))
-        size = 1 if method == "refined" else max(1, math.ceil(len(todo) / n_workers))
+        size = 1 if method == "refined" or path == "diagram" else max(1, math.ceil(len(todo) / n_workers))
         shared = client.scatter(problem, broadcast=True)
-        futures = [client.submit(run_chunk, shared, method, amplitude_rad, seed, c, pure=False)
+        futures = [client.submit(run_chunk, shared, method, amplitude_rad, seed, c, path, cfg, pure=False)
                    for c in _chunks(todo, size)]
         for fut in as_completed(futures):
             for res in fut.result():
                 on_done(res)
         return f"dask ({n_workers} threads)"
     # Linear repetitions cost ~1 ms: a process pool only pays off for the refined method.
-    parallel = workers > 1 and len(todo) > 1 and (method == "refined" or len(todo) > 20000)
+    parallel = workers > 1 and len(todo) > 1 and (method == "refined" or path == "diagram" or len(todo) > 20000)
     if not parallel:
         for r in todo:
-            on_done(run_repetition(problem, method, amplitude_rad, seed, r))
+            on_done(run_repetition(problem, method, amplitude_rad, seed, r, path, cfg))
         return "in-process"
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed as futures_completed
 
-    size = 1 if method == "refined" else math.ceil(len(todo) / workers)
+    size = 1 if method == "refined" or path == "diagram" else math.ceil(len(todo) / workers)
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_chunk, problem, method, amplitude_rad, seed, c) for c in _chunks(todo, size)]
+        futures = [pool.submit(run_chunk, problem, method, amplitude_rad, seed, c, path, cfg)
+                   for c in _chunks(todo, size)]
         try:
             for fut in futures_completed(futures):
                 for res in fut.result():
@@ -217,23 +236,27 @@ def check_campaign_inputs(method: str, noise_deg: float, reps: int, workers: int
 def run_campaign(problem: CalibrationProblem, method: str, noise_deg: float, reps: int, seed: int,
                  out_dir=None, workers: int | None = None, dask_scheduler: str | None = None,
                  progress: bool = True, config_raw: dict | None = None,
-                 dask_timeout_s: float = 5.0) -> CampaignResult:
+                 dask_timeout_s: float = 5.0, path: str = "kinematic", cfg=None) -> CampaignResult:
     """N repetitions of the calibration of Section VI-C and their summary (see module docstring)."""
     check_campaign_inputs(method, noise_deg, reps, workers)
+    if path not in PATHS or (path == "diagram" and cfg is None):
+        raise ConfigError(f"path must be one of {', '.join(PATHS)} (the diagram path needs the configuration)")
     workers = workers or os.cpu_count() or 1
     amplitude = float(np.deg2rad(noise_deg))
     t0 = time.perf_counter()
     out_dir = Path(out_dir) if out_dir is not None else None
     client = _connect_dask(dask_scheduler, dask_timeout_s) if dask_scheduler else None  # before any file
     try:
-        return _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0)
+        return _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude,
+                    t0, path, cfg)
     finally:
         if client is not None:
             client.close()
 
 
-def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0):
-    done = {} if out_dir is None else _prepare_dir(out_dir, _manifest(problem, method, noise_deg, seed, config_raw), reps)
+def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0, path, cfg):
+    manifest = _manifest(problem, method, noise_deg, seed, config_raw, path)
+    done = {} if out_dir is None else _prepare_dir(out_dir, manifest, reps)
     resumed = len(done)
     todo = [r for r in range(reps) if r not in done]
     bar = Progress(reps, f"calibrate {method} {noise_deg:g} deg", progress, start=resumed)
@@ -245,11 +268,11 @@ def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progr
         bar.advance()
 
     t_run = time.perf_counter()
-    backend = _execute(problem, method, amplitude, seed, todo, workers, client, on_done) if todo else "resumed"
+    backend = _execute(problem, method, amplitude, seed, todo, workers, client, on_done, path, cfg) if todo else "resumed"
     run_time = time.perf_counter() - t_run
     results = [done[r] for r in range(reps)]
     summary = summarize(problem, method, noise_deg, seed, results)
-    summary.update({"repetitions_resumed": resumed, "backend": backend,
+    summary.update({"path": path, "repetitions_resumed": resumed, "backend": backend,
                     "seconds_per_repetition": run_time / len(todo) if todo else None,
                     "wall_time_s": time.perf_counter() - t0})
     if out_dir is not None:

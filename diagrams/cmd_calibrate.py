@@ -21,7 +21,7 @@ def add_arguments(p):
     p.add_argument("--noise-deg", type=float, default=None, metavar="DEG",
                    help="maximal edge rotation of the noise model, degrees (default: noise.amplitude_deg of the configuration)")
     p.add_argument("--reps", type=int, default=1, metavar="N", help="Monte Carlo repetitions (default: 1)")
-    p.add_argument("--seed", type=int, default=None, help="seed; repetition r uses default_rng([seed, r]) (default: noise.seed)")
+    p.add_argument("--seed", type=int, default=None, help="seed; repetition r draws from a generator seeded by SeedSequence([seed, r]) (default: noise.seed)")
     p.add_argument("--out", default="results/calibration", metavar="DIR",
                    help="result folder (default: results/calibration); an existing campaign there with the same settings is resumed")
     p.add_argument("--json", action="store_true", help="print the JSON summary on stdout")
@@ -47,21 +47,16 @@ def run(args) -> int:
     noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
     seed = cfg.seed if args.seed is None else args.seed
     check_campaign_inputs(args.method, noise_deg, args.reps, args.workers)
-    if args.path == "diagram":
-        from diagrams.calibration_procedure import calibration_problem_from_diagram
-
-        problem = calibration_problem_from_diagram(cfg, progress=not args.quiet)
-    else:
-        problem = extremal_configurations(cfg.geometry, cfg.camera)
+    problem = extremal_configurations(cfg.geometry, cfg.camera)
     result = run_campaign(problem, args.method, noise_deg, args.reps, seed, out_dir=args.out,
                           workers=args.workers, dask_scheduler=args.dask_scheduler,
                           progress=not args.quiet, config_raw=cfg.raw,
-                          dask_timeout_s=args.dask_timeout)
+                          dask_timeout_s=args.dask_timeout, path=args.path, cfg=cfg)
     first = result.repetitions[0]
     save_calibration(f"{args.out}/calibration.json", first["p_CA"], args.method, noise_deg, seed, problem.n,
                      p_CA_std=first["p_CA_std"],
                      extra={"repetition": 0, "path": args.path, "configurations": list(problem.labels),
-                            "seed_rule": "numpy.random.default_rng([seed, repetition])"})
+                            "seed_rule": "numpy.random.default_rng(SeedSequence([seed, repetition]).generate_state(1, uint64)[0])"})
     s = result.summary
     if args.json:
         from models.io import to_json_text

@@ -1,0 +1,99 @@
+"""The calibration procedure in the Drake diagram (2006 paper, Section VI-C).
+
+The actuated plant is driven through the extremal configurations (Gray-code order, one leg moves at
+a time) by leg velocity commands through the actuation subsystem: each leg is commanded at
++-v_max towards its stroke limit, where the clamped integrator of the actuation stops it exactly.
+The `LegCamera` samples once per dwell, at the end of it, when the robot has settled; a zero-order
+hold samples the encoders at the same instants. Configuration 0 (all legs short) is the initial
+pose and is recorded by the camera's initialization sample, so the k-th camera sample is
+configuration k and the camera's random stream is drawn in the same order as on the kinematic
+path (analysis.calibration.kinematic_edges with default_rng(seed)).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from analysis.calibration import CalibrationProblem
+from models.errors import VisibilityError
+
+DWELL_S = 1.2  # time per configuration: 0.7 s of travel at V_MAX, then settling
+SETTLE_READ_S = 0.05  # read the held samples this long after they were taken, before the next move starts
+V_MAX = 0.2  # leg speed command (m/s)
+
+
+class ExtremalLegCommand(LeafSystem):
+    """Output `leg_velocity_command` (6): +-v_max towards the stroke limits of the scheduled configuration.
+
+    Configuration k (k >= 1) is commanded on [(k-1) T + d, k T + d), with T the dwell and d the read
+    delay; configuration 0 before d. After the last one the command holds it.
+    """
+
+    def __init__(self, targets_at_max: np.ndarray, dwell_s: float, delay_s: float, v_max: float):
+        super().__init__()
+        self._signs = np.where(np.asarray(targets_at_max, dtype=bool), 1.0, -1.0)
+        self._dwell, self._delay, self._v_max = float(dwell_s), float(delay_s), float(v_max)
+        self.DeclareVectorOutputPort("leg_velocity_command", 6, self._calc)
+
+    def configuration_at(self, t: float) -> int:
+        if t < self._delay:
+            return 0
+        return min(int((t - self._delay) // self._dwell) + 1, len(self._signs) - 1)
+
+    def _calc(self, context, output: BasicVector):
+        output.SetFromVector(self._v_max * self._signs[self.configuration_at(context.get_time())])
+
+
+def record_extremal_edges(cfg, problem: CalibrationProblem, noise_deg: float, seed: int,
+                          progress: bool = False, dwell_s: float = DWELL_S):
+    """Drive the plant through problem's configurations; return (edges (n,6,2,3), q (n,6), X_WE list).
+
+    The camera is a LegCamera with `noise_deg` and `seed`, sampled at 1/dwell_s.
+    Raises VisibilityError if a leg is not visible when its configuration is recorded.
+    """
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ZeroOrderHold
+
+    from diagrams.plant import add_actuated_hexapod
+    from systems.leg_camera import LegCamera
+
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    at_max = np.array([[c == "1" for c in lab] for lab in problem.labels])
+    command = builder.AddNamedSystem("extremal_leg_command", ExtremalLegCommand(at_max, dwell_s, SETTLE_READ_S, V_MAX))
+    builder.Connect(command.get_output_port(0), hexapod.command_input)
+    camera = builder.AddNamedSystem("leg_camera", LegCamera(cfg.geometry, cfg.camera, noise_deg, 1.0 / dwell_s,
+                                                            seed, hexapod.platform_body_index))
+    builder.Connect(hexapod.body_poses_output, camera.GetInputPort("body_poses"))
+    encoders = builder.AddNamedSystem("encoder_hold", ZeroOrderHold(dwell_s, 6))
+    builder.Connect(hexapod.leg_lengths_output, encoders.get_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    hexapod.set_initial_pose(root, problem.X_WE[0])
+    simulator.Initialize()
+    edges_port, vis_port = camera.GetOutputPort("leg_edges"), camera.GetOutputPort("leg_visibility")
+    cam_ctx = camera.GetMyContextFromRoot(root)
+    enc_ctx = encoders.GetMyContextFromRoot(root)
+    edges, q, poses = [], [], []
+    t0 = time.perf_counter()
+    for k in range(problem.n):
+        simulator.AdvanceTo(k * dwell_s + SETTLE_READ_S)
+        visible = vis_port.Eval(cam_ctx) > 0.5
+        if not visible.all():
+            raise VisibilityError(f"configuration {problem.labels[k]}: legs {np.flatnonzero(~visible).tolist()} "
+                                  "not visible when recorded")
+        edges.append(edges_port.Eval(cam_ctx).reshape(6, 2, 3).copy())
+        q.append(encoders.get_output_port().Eval(enc_ctx).copy())
+        poses.append(hexapod.platform_pose(root))
+        if progress:
+            sys.stderr.write(f"\rcalibration procedure: configuration {k + 1}/{problem.n} recorded, "
+                             f"{time.perf_counter() - t0:.1f} s")
+    if progress:
+        sys.stderr.write("\n")
+    return np.array(edges), np.array(q), poses
+
