@@ -271,8 +271,11 @@ class LegEdgeTrackerCore:
         # Central-difference gradient at each pixel: dark inside, bright outside.
         rc, cc = np.clip(rows, 1, height - 2), np.clip(cols, 1, width - 2)
         gxy = np.stack([gray[rc, cc + 1] - gray[rc, cc - 1], gray[rc + 1, cc] - gray[rc - 1, cc]], axis=1)
-        keep = (gxy @ n) > s.gradient_cos_min * np.linalg.norm(gxy, axis=1)
+        keep = (gxy @ n) > s.gradient_cos_min * np.hypot(gxy[:, 0], gxy[:, 1])
+        lo, hi = pts.min(0, initial=np.inf) - s.occlusion_margin, pts.max(0, initial=-np.inf) + s.occlusion_margin
         for poly in occluders:
+            if np.any(poly.max(0) < lo) or np.any(poly.min(0) > hi):
+                continue  # bounding boxes apart: no overlap possible
             keep &= ~_inside_convex(poly, pts, s.occlusion_margin)
         pts = pts[keep]
         if len(pts) < s.min_support:
