@@ -55,7 +55,8 @@ def check_plan(
 ) -> PlanCounts:
     """Check the necessary conditions of Section IV for a plan; raise CalibrationError on the first failure.
 
-    observed[alpha] = N_alpha, the legs (0-based) camera location alpha sees in every image.
+    observed[alpha] = N_alpha, the legs (0-based; messages number them from 1 as the paper does)
+    camera location alpha sees in every image.
     `reduced` replaces the general counts by a mechanism's own (the I4, Section V-C), and
     needs_transforms=False skips condition (21) when eq. (20) is not used.
     """
@@ -64,11 +65,11 @@ def check_plan(
     for alpha, legs in enumerate(observed):
         bad = [j for j in legs if not 0 <= j < n_legs]
         if bad:
-            raise CalibrationError(f"camera location {alpha + 1} lists leg(s) {bad}; the mechanism has legs 0..{n_legs - 1}")
+            raise CalibrationError(f"camera location {alpha + 1} lists leg(s) {[j + 1 for j in bad]}; the mechanism has legs 1..{n_legs}")
     seen = set().union(*map(set, observed))
     missing = sorted(set(range(n_legs)) - seen)
     if missing:
-        raise CalibrationError(f"identifiability condition 1 (Section IV-B 3) fails: leg(s) {missing} never observed by any camera location")
+        raise CalibrationError(f"identifiability condition 1 (Section IV-B 3) fails: leg(s) {[j + 1 for j in missing]} never observed by any camera location")
     if images_per_locked_actuator < 2:
         raise CalibrationError(f"step 1 condition N_I >= 2 (eq. 4-5) fails: {images_per_locked_actuator} orientation(s) per locked actuator")
     if actuator_positions < 2 and reduced is None:

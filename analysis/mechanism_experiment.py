@@ -213,11 +213,16 @@ def displacement_gaps(truth: I4Parameters, model: I4Parameters, configs: list, r
     return measured - np.linalg.norm(E_model[j] - E_model[i], axis=1)
 
 
+
 # ---------------------------------------------------------------- the Hexaglide-like experiment
 
-def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images_per_locked_actuator: int = 5, pose_set_size: int = 20, progress=None) -> dict:
-    """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22)."""
-    observed = hexaglide_plan(camera_locations)
+def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
+                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None) -> dict:
+    """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22).
+
+    `observed` (one leg tuple per camera location) overrides the default plan hexaglide_plan(camera_locations)."""
+    observed = hexaglide_plan(camera_locations) if observed is None else tuple(tuple(sorted(set(l))) for l in observed)
+    camera_locations = len(observed)
     check_plan(6, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=2, pose_set_size=pose_set_size)
     rng = np.random.default_rng(seed)
     design, p_EB_design = hexaglide_like()
@@ -230,7 +235,7 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
     locations, views, residuals, configs = [], [], [], [platform.sample(rng) for _ in range(pose_set_size)]
     for alpha, legs in enumerate(observed):
         if progress:
-            progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {list(legs)}")
+            progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
         per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - 0.05, q_nominal[j] + 0.05], images_per_locked_actuator, rng)) for j in legs]
         residuals += [p.residuals for p in per_leg]
         locations.append(lc.LocationStep1(legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]), np.array([p.v_C for p in per_leg])))
@@ -258,7 +263,7 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
     pe = np.array(pose_errors)
     return {
         "mechanism": "hexaglide",
-        "observed_legs": [list(l) for l in observed],
+        "observed_legs": [[j + 1 for j in l] for l in observed],
         "parameters": params,
         "max_parameter_error_mm": 1e3 * float(max(pos)),
         "max_axis_component_error_mrad": 1e3 * float(max(ang)),
@@ -283,10 +288,15 @@ def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
     return out
 
 
-def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, progress=None) -> dict:
-    """Dispatch on the mechanism name; raise CalibrationError for an unknown one."""
+def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, images_per_locked_actuator: int = 5,
+        pose_set_size: int = 20, observed=None, progress=None) -> dict:
+    """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan."""
+    if camera_locations < 1:
+        raise CalibrationError(f"--camera-locations must be at least 1, got {camera_locations}")
     if mechanism == "i4":
-        return run_i4(noise_rad, seed, camera_locations, progress=progress)
+        if observed is not None:
+            raise CalibrationError("the I4 plan is fixed: every camera location sees the four legs (Section V-C)")
+        return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress)
     if mechanism == "hexaglide":
-        return run_hexaglide(noise_rad, seed, camera_locations, progress=progress)
+        return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
     raise CalibrationError(f"unknown mechanism '{mechanism}' (choose from {', '.join(MECHANISMS)})")

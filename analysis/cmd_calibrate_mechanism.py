@@ -1,0 +1,85 @@
+"""`legvision calibrate-mechanism`: the 2005 paper's leg-observation calibration, simulated (I4 or Hexaglide-like)."""
+from __future__ import annotations
+
+import sys
+
+HELP = "calibrate a mechanism with linear actuators at the base from images of its legs (2005 paper, Table I)"
+DESCRIPTION = (
+    "Simulates the four-step calibration of Renaud et al. 2005 (Table I): the camera, at N unknown "
+    "locations, sees only the legs; step 1 finds the joint centres and actuator axes in the camera "
+    "frames (eq. 4-6), step 2 the base parameters (F1, eq. 8), step 3 the leg lengths (F2, eq. 14), "
+    "step 4 the end-effector joint centres (F3, eq. 16). 'i4': truth = Table II identified values, "
+    "model = Table II a-priori values, then the displacement evaluation of Section V-E. 'hexaglide': "
+    "a six-leg Hexaglide-like mechanism, truth = design perturbed by a few mm, plus eq. (20) and (22)."
+)
+DEFAULT_NOISE_DEG = 0.0007  # gives joint centres at about 1 mm (eq. 4 residuals), as in Section V-E
+
+
+def add_arguments(p):
+    p.add_argument("--mechanism", default="i4", metavar="NAME", help="i4 (Section V) or hexaglide (default: i4)")
+    p.add_argument("--noise-deg", type=float, default=None, metavar="X",
+                   help=f"edge-noise amplitude in degrees, Section VI-A model of the 2006 paper (default {DEFAULT_NOISE_DEG}: joint centres at ~1 mm)")
+    p.add_argument("--camera-locations", type=int, default=None, metavar="N", help="number of camera locations N_C (default: 1 for i4, 2 for hexaglide)")
+    p.add_argument("--legs", default=None, metavar="PLAN",
+                   help="hexaglide only: legs seen from each location, 1-based, locations separated by ';' (e.g. '1,2,3,4,5;2,3,4,5,6')")
+    p.add_argument("--images-per-actuator", type=int, default=5, metavar="N_I", help="leg orientations per locked actuator in step 1 (default 5)")
+    p.add_argument("--pose-set", type=int, default=20, metavar="K", help="poses of the set used by steps 2-4 (default 20)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: [noise] seed of the configuration)")
+    p.add_argument("--json", action="store_true", help="print the result JSON on stdout")
+    p.add_argument("--out", metavar="DIR", help="write DIR/result.json and DIR/report.md")
+
+
+def parse_plan(text: str | None):
+    """'1,2,3;2,3,4' -> ((0, 1, 2), (1, 2, 3)); raises CalibrationError on bad syntax."""
+    from models.errors import CalibrationError
+
+    if text is None:
+        return None
+    try:
+        plan = tuple(tuple(int(v) - 1 for v in part.split(",") if v.strip()) for part in text.split(";"))
+    except ValueError:
+        raise CalibrationError(f"--legs '{text}' is not a list of leg numbers like '1,2,3,4,5;2,3,4,5,6'") from None
+    if any(len(p) == 0 for p in plan):
+        raise CalibrationError(f"--legs '{text}' has a camera location with no leg")
+    return plan
+
+
+def run(args) -> int:
+
+    import numpy as np
+
+    from analysis.mechanism_experiment import run as run_experiment
+    from analysis.mechanism_report import report_markdown
+    from models.config import load_config
+    from models.errors import CalibrationError
+    from models.io import to_json_text, write_json_atomic, write_text_atomic
+
+    cfg = load_config(args.config)
+    noise_deg = DEFAULT_NOISE_DEG if args.noise_deg is None else args.noise_deg
+    if not np.isfinite(noise_deg) or noise_deg < 0:
+        raise CalibrationError(f"--noise-deg must be a non-negative number, got {noise_deg}")
+    seed = cfg.seed if args.seed is None else args.seed
+    observed = parse_plan(args.legs)
+    locations = args.camera_locations or (len(observed) if observed else (1 if args.mechanism == "i4" else 2))
+    if observed is not None and args.camera_locations is not None and args.camera_locations != len(observed):
+        raise CalibrationError(f"--legs lists {len(observed)} camera locations but --camera-locations is {args.camera_locations}")
+
+    def progress(msg):
+        print(f"calibrate-mechanism: {msg}", file=sys.stderr)
+
+    result = run_experiment(args.mechanism, np.deg2rad(noise_deg), seed, locations, args.images_per_actuator, args.pose_set, observed, progress)
+    result = {"noise_deg": noise_deg, "seed": seed, "camera_locations": locations, "images_per_locked_actuator": args.images_per_actuator,
+              "pose_set_size": args.pose_set, **result}
+    if args.out:
+        from pathlib import Path
+
+        out = Path(args.out)
+        write_json_atomic(out / "result.json", result)
+        write_text_atomic(out / "report.md", report_markdown(result))
+        progress(f"wrote {out / 'result.json'} and {out / 'report.md'}")
+    if args.json:
+        print(to_json_text(result))
+    else:
+        keys = [k for k in result if k.endswith(("_mm", "_um_before", "_um_after", "_mm_before", "_mm_after", "_mrad"))]
+        print("\n".join(f"{k}: {result[k]:.6g}" for k in keys))
+    return 0

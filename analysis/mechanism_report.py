@@ -1,0 +1,69 @@
+"""report.md of `legvision calibrate-mechanism`: Table II of the 2005 paper side by side with ours."""
+from __future__ import annotations
+
+from models.mechanism_i4 import PARAMETER_NAMES, TABLE_II_A_PRIORI, TABLE_II_IDENTIFIED
+
+# Section V-E of the 2005 paper: displacement gaps over its 20-pose set.
+PAPER_GAPS = {"mean_um_before": -63.0, "mean_um_after": -3.4, "std_mm_before": 0.53, "std_mm_after": 0.33}
+
+
+def _header(result: dict) -> list[str]:
+    return [
+        f"# Leg-observation calibration of the {result['mechanism']} (Renaud et al. 2005, Table I)",
+        "",
+        f"Simulation: edge noise {result['noise_deg']} deg (Section VI-A model of the 2006 paper), seed {result['seed']}, "
+        f"{result['camera_locations']} camera location(s) with poses unknown to the method, "
+        f"{result['images_per_locked_actuator']} orientations per locked actuator (step 1), a {result['pose_set_size']}-pose set (steps 2-4).",
+        "",
+        f"- joint centres, RMS of the eq. (4) residuals: {result['joint_centre_rms_mm']:.3f} mm (paper: about 1 mm)",
+        f"- largest parameter error: {result['max_parameter_error_mm']:.4f} mm",
+    ]
+
+
+def report_markdown(result: dict) -> str:
+    """The Markdown report for an I4 or Hexaglide result dict (analysis.mechanism_experiment)."""
+    lines = _header(result)
+    params = result["parameters"]
+    if result["mechanism"] == "i4":
+        lines += [
+            "",
+            "## Table II (2005 paper) and this run",
+            "",
+            "The simulated truth is the paper's identified column; the calibration starts from its a-priori column.",
+            "",
+            "| parameter | paper a priori (m) | paper identified (m) | ours: truth (m) | ours: identified (m) | ours: error (mm) |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        for name in PARAMETER_NAMES:
+            p = params[name]
+            lines.append(
+                f"| {name} | {getattr(TABLE_II_A_PRIORI, name):.4f} | {getattr(TABLE_II_IDENTIFIED, name):.4f} | "
+                f"{p['truth']:.4f} | {p['identified']:.4f} | {1e3 * (p['identified'] - p['truth']):+.3f} |"
+            )
+        lines += [
+            "",
+            "## End-effector displacements: board measurement minus direct kinematic model (Section V-E)",
+            "",
+            f"Over the {result['displacement_pairs']} pairs of the pose set; board noise 0.2 mm standard deviation.",
+            "",
+            "| | paper a priori | paper identified | ours a priori | ours identified |",
+            "| --- | --- | --- | --- | --- |",
+            f"| mean gap (um) | {PAPER_GAPS['mean_um_before']} | {PAPER_GAPS['mean_um_after']} | "
+            f"{result['displacement_gap_mean_um_before']:.1f} | {result['displacement_gap_mean_um_after']:.1f} |",
+            f"| std of the gaps (mm) | {PAPER_GAPS['std_mm_before']} | {PAPER_GAPS['std_mm_after']} | "
+            f"{result['displacement_gap_std_mm_before']:.3f} | {result['displacement_gap_std_mm_after']:.3f} |",
+        ]
+    else:
+        lines += [
+            f"- largest actuator-axis component error: {result['max_axis_component_error_mrad']:.4f} mrad",
+            f"- end-effector poses from eq. (20) and (22): largest error {result['pose_error_max_mm']:.4f} mm, {result['pose_error_max_mrad']:.4f} mrad",
+            f"- legs seen from each location: {result['observed_legs']}",
+            "",
+            "## Parameters in the intrinsic frames {B} (from A_1^0, A_2^0, A_3^0) and {E} (from B_1, B_2, B_3)",
+            "",
+            "| parameter | a priori | truth | identified | error (mm or 1e-3) |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for name, p in params.items():
+            lines.append(f"| {name} | {p['a_priori']:.5f} | {p['truth']:.5f} | {p['identified']:.5f} | {1e3 * (p['identified'] - p['truth']):+.4f} |")
+    return "\n".join(lines) + "\n"
