@@ -7,6 +7,7 @@ state from inverse kinematics (eq. 2-3 of the 2006 paper) and returns the colour
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +16,7 @@ from models.pose import Pose
 
 OCCLUDER_RGBA = (0.85, 0.80, 0.55, 1.0)
 OCCLUDER_LABEL = 900
+STROKE_TOLERANCE = 1e-4  # m
 
 
 @dataclass(frozen=True)
@@ -51,7 +53,12 @@ class PosedLegsScene:
 
         self.cfg = cfg
         builder = DiagramBuilder()
-        self.hexapod = add_actuated_hexapod(builder, cfg)
+        hexapod = add_actuated_hexapod(builder, cfg)
+        # Poses logged by a simulation may sit a few micrometres outside the stroke (PD tracking):
+        # posing for rendering tolerates STROKE_TOLERANCE beyond each limit.
+        g = cfg.geometry
+        tolerant = dataclasses.replace(g, stroke_min=g.stroke_min - STROKE_TOLERANCE, stroke_max=g.stroke_max + STROKE_TOLERANCE)
+        self.hexapod = dataclasses.replace(hexapod, geometry=tolerant)
         scene_graph = self.hexapod.scene_graph
         ensure_renderer(scene_graph)
         _add_occluders(scene_graph, occluders)
