@@ -144,6 +144,7 @@ def run(args) -> int:
         "goal_margins": {k: float(v[0]) for k, v in goal_margins.items()},
         "rate_bound_from_goal_margin_34": -gain * float(goal_margins["34"][0]),
         "slowest_rate_vs_calib_error": {"radius_mm": 1e3 * radii, "worst_slowest_rate": slowest},
+        "goal_linearization_unstable_from_mm": _first_crossing(1e3 * radii, slowest),
         "trajectory": {
             "duration_s": duration,
             "min_margin_34": float(np.nanmin(traj_margins["34"])),
@@ -156,6 +157,17 @@ def run(args) -> int:
     }
     result["figures"] = _figures(args.out, margins, result, traj_margins, period)
     return emit(args, "stability", result, _text)
+
+
+def _first_crossing(x, y):
+    """x where y first reaches 0 (linear interpolation on the grid), None if it never does."""
+    k = np.nonzero(y >= 0)[0]
+    if len(k) == 0:
+        return None
+    if k[0] == 0 or not np.isfinite(y[k[0]]):
+        return float(x[k[0]])
+    x0, x1, y0, y1 = x[k[0] - 1], x[k[0]], y[k[0] - 1], y[k[0]]
+    return float(x0 + (x1 - x0) * (-y0) / (y1 - y0))
 
 
 def _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw):
@@ -186,6 +198,7 @@ def _text(r):
         f"estimate {np.round(ev[:, 0], 4).tolist()} (max |imag| {np.abs(ev[:, 1]).max():.3g})",
         f"  sampled at {r['sampled_period_s']} s: perfect ln(z)/T {np.round(np.array(r['sampled_rates_perfect_calibration'])[:, 0], 5).tolist()} "
         f"(ideal ln(1 - lambda T)/T = {r['sampled_ideal_rate']:.5f})",
+        f"  linearized loop at the goal unstable from a calibration error of {r['goal_linearization_unstable_from_mm']} mm (worst direction set)",
         f"  goal margin (34) {r['goal_margins']['34']:.4f} -> rate bound {r['rate_bound_from_goal_margin_34']:.4f} 1/s; "
         f"trajectory min margins (35) {r['trajectory']['min_margin_35']:.4f}, (36) {r['trajectory']['min_margin_36']:.4f}",
         "  written: " + ", ".join(r["figures"]) + " and stability.json",
