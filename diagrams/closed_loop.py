@@ -204,6 +204,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
     violation, tracking = np.empty(n), np.empty(n)
     if visualizer is not None and record_html:
         visualizer.StartRecording()
+    loop_start = time.perf_counter()
     simulator.Initialize()
     wall = 0.0
     for k in range(n):
@@ -222,6 +223,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
             sys.stderr.flush()
     if progress:
         sys.stderr.write("\n")
+    total_wall = time.perf_counter() - loop_start
     html = None
     if visualizer is not None and record_html:
         visualizer.StopRecording()
@@ -242,6 +244,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
         p_CA_estimate_error_max_mm=float(1e3 * np.max(np.linalg.norm(p_CA - true_p_CA, axis=1))),
         goal_rcond=rcond, time_step_s=float(cfg.raw["simulation"]["time_step"]),
         wall_time_s=wall, real_time_factor=(duration + 2 * CONTROLLER_LATENCY_S) / wall,
+        wall_time_with_logging_s=total_wall,
     ))
     return result
 

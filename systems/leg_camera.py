@@ -29,10 +29,11 @@ class LegCamera(LeafSystem):
         seed: seed of the noise Generator, reset at each simulator initialization.
         platform_body_index: index of the platform body E in the `body_poses` input.
 
-    Input `body_poses` (the plant's list of X_WB). Outputs, all held discrete state:
-    `leg_edges` (36: leg i, edge j, 3 components of the normalized h^e in C; zeros where not
-    visible), `leg_edges_pixels` (36: the same lines l in pixels, (l0, l1) unit) and
-    `leg_visibility` (6: 1.0 visible, 0.0 not). The first sample is taken at initialization.
+    Input `body_poses` (the plant's list of X_WB). Outputs, held between samples: `leg_edges`
+    (36: leg i, edge j, 3 components of the normalized h^e in C; zeros where not visible),
+    `leg_visibility` (6: 1.0 visible, 0.0 not) and `leg_edges_pixels` (36: the same lines l in
+    pixels, (l0, l1) unit; computed from the held edges when asked for). The first sample is
+    taken at initialization.
     """
 
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel, noise_deg: float,
@@ -51,23 +52,28 @@ class LegCamera(LeafSystem):
         self.period = 1.0 / float(rate_hz)
         self._poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._edges_index = self.DeclareDiscreteState(36)
-        self._pixels_index = self.DeclareDiscreteState(36)
         self._visibility_index = self.DeclareDiscreteState(6)
         self.DeclareStateOutputPort("leg_edges", self._edges_index)
-        self.DeclareStateOutputPort("leg_edges_pixels", self._pixels_index)
+        self.DeclareVectorOutputPort("leg_edges_pixels", 36, self._calc_pixels,
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._edges_index)})
         self.DeclareStateOutputPort("leg_visibility", self._visibility_index)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         # Samples at 0 (initialization), then period, 2 period, ... (offset 0 would sample t = 0 twice).
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period, self._sample)
 
-    def measure(self, X_WE: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(edges (6,2,3), pixel lines (6,2,3), visible (6,)) at X_WE; zeros where not visible."""
+    def measure(self, X_WE: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """(edges (6,2,3), visible (6,)) at X_WE, one draw of the noise; zeros where not visible."""
         obs = measure_leg_edges(self._geometry, self._camera, X_WE, self._amplitude, self._rng)
-        edges = np.where(obs.visible[:, None, None], obs.edges, 0.0)
-        pixels = np.zeros_like(edges)
-        if obs.visible.any():
-            pixels[obs.visible] = self._camera.line_to_pixels(edges[obs.visible])
-        return edges, pixels, obs.visible
+        return np.where(obs.visible[:, None, None], obs.edges, 0.0), obs.visible
+
+    def _calc_pixels(self, context, output):
+        """The held edges as pixel lines (models.camera.CameraModel.line_to_pixels), on demand."""
+        edges = context.get_discrete_state(self._edges_index).get_value().reshape(12, 3)
+        seen = np.any(edges != 0.0, axis=1)
+        pixels = np.zeros((12, 3))
+        if seen.any():
+            pixels[seen] = self._camera.line_to_pixels(edges[seen])
+        output.SetFromVector(pixels.reshape(36))
 
     def _initialize(self, context, discrete_state):
         self._rng = np.random.default_rng(self._seed)
@@ -75,7 +81,6 @@ class LegCamera(LeafSystem):
 
     def _sample(self, context, discrete_state):
         X = self._poses_port.Eval(context)[self._body]
-        edges, pixels, visible = self.measure(Pose(X.rotation().matrix(), X.translation()))
+        edges, visible = self.measure(Pose(X.rotation().matrix(), X.translation()))
         discrete_state.set_value(self._edges_index, edges.reshape(36))
-        discrete_state.set_value(self._pixels_index, pixels.reshape(36))
         discrete_state.set_value(self._visibility_index, visible.astype(float))

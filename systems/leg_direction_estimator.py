@@ -6,28 +6,39 @@ from pydrake.systems.framework import LeafSystem
 
 from models.camera import CameraModel
 from models.hexapod import HexapodGeometry
-from models.lines import axis_from_edges
+from models.lines import axis_from_edges, direction_from_edges
 
 # Edges closer to parallel than this (|h^e1 x h^e2|) give no usable vanishing point.
 MIN_EDGE_CROSS = 1e-6
 
 
-def estimate_leg_directions(e1: np.ndarray, e2: np.ndarray, visible: np.ndarray, up_C: np.ndarray, radius: float):
-    """Eq. (17) and the inverse of eq. (15)-(16) for six legs.
+def valid_edge_pairs(e1: np.ndarray, e2: np.ndarray, visible: np.ndarray) -> np.ndarray:
+    """(6,) bool: visible, finite, and not parallel (|e1 x e2|^2 = |e1|^2 |e2|^2 - (e1.e2)^2, no cross product needed)."""
+    with np.errstate(invalid="ignore"):
+        cross_sq = np.sum(e1 * e1, axis=1) * np.sum(e2 * e2, axis=1) - np.sum(e1 * e2, axis=1) ** 2
+        return visible & np.isfinite(cross_sq) & (cross_sq > MIN_EDGE_CROSS**2)
 
-    e1, e2: (6, 3) edges; visible: (6,) bool; up_C: the base's up axis in C, the sign reference
-    (every leg of this robot goes upwards from A_i to B_i). Returns u (6, 3), the axis lines
-    (6, 7) = (u, h_dir, h) and the validity (6,) bool; invalid legs get zeros.
+
+def estimate_leg_directions(e1: np.ndarray, e2: np.ndarray, visible: np.ndarray, up_C: np.ndarray):
+    """Eq. (17) for six legs: u (6, 3), zeros where invalid, and the validity (6,) bool.
+
+    up_C: the base's up axis in C, the sign reference (every leg of this robot goes upwards from
+    A_i to B_i), so the result does not depend on the order or orientation of the edges.
     """
-    cross = np.linalg.norm(np.cross(e1, e2), axis=1)
-    valid = visible & np.all(np.isfinite(e1) & np.isfinite(e2), axis=1) & (cross > MIN_EDGE_CROSS)
+    valid = valid_edge_pairs(e1, e2, visible)
     u = np.zeros((6, 3))
+    if valid.any():
+        u[valid] = direction_from_edges(e1[valid], e2[valid], up_C)
+    return u, valid
+
+
+def estimate_leg_axes(e1: np.ndarray, e2: np.ndarray, valid: np.ndarray, up_C: np.ndarray, radius: float) -> np.ndarray:
+    """The axis lines (6, 7) = (u, h_dir, h) by inverting eq. (15)-(16); zeros where invalid."""
     axes = np.zeros((6, 7))
     if valid.any():
-        uu, h_dir, h = axis_from_edges(e1[valid], e2[valid], radius, up_C)
-        u[valid] = uu
-        axes[valid] = np.concatenate([uu, h_dir, np.reshape(h, (-1, 1))], axis=1)
-    return u, axes, valid
+        u, h_dir, h = axis_from_edges(e1[valid], e2[valid], radius, up_C)
+        axes[valid] = np.concatenate([u, h_dir, np.reshape(h, (-1, 1))], axis=1)
+    return axes
 
 
 class LegDirectionEstimator(LeafSystem):
@@ -38,9 +49,9 @@ class LegDirectionEstimator(LeafSystem):
         camera: its pose X_WC gives the sign reference, the base's up axis in C.
 
     Inputs `leg_edges` (36) and `leg_visibility` (6), as output by `LegCamera` or a rendered camera.
-    Outputs `leg_directions` (18, u_i in C; zeros where invalid), `leg_axes` (42: per leg u, h_dir,
-    h of the axis line) and `leg_validity` (6: 1.0 valid). A leg is valid when it is visible, its
-    edges are finite and not parallel. Direct feedthrough, recomputed only when the inputs change.
+    Outputs `leg_directions` (18, u_i in C; zeros where invalid), `leg_validity` (6: 1.0 valid) and
+    `leg_axes` (42: per leg u, h_dir, h of the axis line; computed only when asked for). A leg is
+    valid when it is visible and its edges are finite and not parallel. Direct feedthrough.
     """
 
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel):
@@ -50,24 +61,25 @@ class LegDirectionEstimator(LeafSystem):
         self._edges_port = self.DeclareVectorInputPort("leg_edges", 36)
         self._visibility_port = self.DeclareVectorInputPort("leg_visibility", 6)
         inputs = {self._edges_port.ticket(), self._visibility_port.ticket()}
-        self._last = (None, None)  # (inputs, result): the three outputs share one computation
+        self._memo = (None, None)  # (inputs, (e1, e2, u, valid)): the outputs share one computation
         self.DeclareVectorOutputPort("leg_directions", 18, self._calc_directions, prerequisites_of_calc=inputs)
-        self.DeclareVectorOutputPort("leg_axes", 42, self._calc_axes, prerequisites_of_calc=inputs)
         self.DeclareVectorOutputPort("leg_validity", 6, self._calc_validity, prerequisites_of_calc=inputs)
+        self.DeclareVectorOutputPort("leg_axes", 42, self._calc_axes, prerequisites_of_calc=inputs)
 
     def _estimate(self, context):
         key = np.concatenate([self._edges_port.Eval(context), self._visibility_port.Eval(context)])
-        if self._last[0] is None or not np.array_equal(key, self._last[0]):
+        if self._memo[0] is None or not np.array_equal(key, self._memo[0]):
             edges = key[:36].reshape(6, 2, 3)
-            result = estimate_leg_directions(edges[:, 0], edges[:, 1], key[36:] > 0.5, self._up_C, self._radius)
-            self._last = (key, result)
-        return self._last[1]
+            e1, e2 = edges[:, 0], edges[:, 1]
+            self._memo = (key, (e1, e2, *estimate_leg_directions(e1, e2, key[36:] > 0.5, self._up_C)))
+        return self._memo[1]
 
     def _calc_directions(self, context, output):
-        output.SetFromVector(self._estimate(context)[0].reshape(18))
-
-    def _calc_axes(self, context, output):
-        output.SetFromVector(self._estimate(context)[1].reshape(42))
+        output.SetFromVector(self._estimate(context)[2].reshape(18))
 
     def _calc_validity(self, context, output):
-        output.SetFromVector(self._estimate(context)[2].astype(float))
+        output.SetFromVector(self._estimate(context)[3].astype(float))
+
+    def _calc_axes(self, context, output):
+        e1, e2, _, valid = self._estimate(context)
+        output.SetFromVector(estimate_leg_axes(e1, e2, valid, self._up_C, self._radius).reshape(42))

@@ -11,12 +11,9 @@ def cfg():
 
 def near_goal_pose(cfg, fraction=0.9):
     """A pose on the way from home to the default goal (position and rotation interpolated)."""
-    from models.pose import Pose
-    from models.so3 import rotation_from_rotvec, rotvec_from_rotation
+    from analysis.cmd_bench import pose_between
 
-    home, goal = cfg.geometry.home_pose(), cfg.goal_pose()
-    w = rotvec_from_rotation(home.R.T @ goal.R)
-    return Pose(home.R @ rotation_from_rotvec(fraction * w), home.p + fraction * (goal.p - home.p))
+    return pose_between(cfg.geometry.home_pose(), cfg.goal_pose(), fraction)
 
 
 def set_vector_inputs(system, context, **values):

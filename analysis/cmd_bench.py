@@ -1,0 +1,150 @@
+"""`legvision bench`: real-time factors of the closed loop and of the bare plant, time per control step."""
+from __future__ import annotations
+
+HELP = "benchmark: real-time factor of the default closed-loop scenario and of the bare plant, time per control step"
+DESCRIPTION = (
+    "Runs the default Section VI-B scenario (no Meshcat) and the bare plant (plant + actuation, zero "
+    "command) for --duration simulated seconds, best of --repeat runs, and times one control step of "
+    "each LeafSystem (camera sample, direction estimate, servo update). Prints a table, or JSON with --json; "
+    "--out FILE also writes it. Uses one core; run it on an idle machine for meaningful numbers."
+)
+
+
+def add_arguments(p):
+    p.add_argument("--duration", type=float, metavar="S", help="simulated seconds per run (default: config scenario.duration = 10 s)")
+    p.add_argument("--repeat", type=int, default=1, metavar="N", help="runs of each benchmark; the fastest is reported (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=500, metavar="N", help="calls per LeafSystem timing (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--out", metavar="FILE", help="also write the results as JSON to FILE")
+
+
+def time_control_step(cfg, steps: int) -> dict:
+    """Mean wall time (ms) of one camera sample, one direction estimate and one servo update, at a pose near the goal."""
+    import time
+
+    import numpy as np
+    from pydrake.common.value import AbstractValue
+    from pydrake.math import RigidTransform
+
+    from diagrams.closed_loop import scenario_poses
+    from models.camera import observe_legs
+    from models.hexapod import inverse_kinematics
+    from systems.desired_leg_directions import desired_leg_directions
+    from systems.leg_camera import LegCamera
+    from systems.leg_direction_estimator import LegDirectionEstimator
+    from systems.leg_servo_controller import LegServoController
+
+    g, cam = cfg.geometry, cfg.camera
+    start, goal = scenario_poses(cfg)
+    X = pose_between(start, goal, 0.5)
+    obs = observe_legs(g, cam, X)
+    q, _ = inverse_kinematics(g, X)
+
+    camera = LegCamera(g, cam, 0.05, 50.0, 0, 1)
+    camera_context = camera.CreateDefaultContext()
+    camera.GetInputPort("body_poses").FixValue(camera_context, AbstractValue.Make([RigidTransform(), X.to_drake()]))
+    estimator = LegDirectionEstimator(g, cam)
+    estimator_context = estimator.CreateDefaultContext()
+    estimator.GetInputPort("leg_visibility").FixValue(estimator_context, np.ones(6))
+    controller = LegServoController(cam.X_CW.apply(g.p_WA), g)
+    controller_context = controller.CreateDefaultContext()
+    for name, value in (("leg_directions", obs.u_C.reshape(18)), ("leg_validity", np.ones(6)),
+                        ("desired_leg_directions", desired_leg_directions(g, cam, goal).reshape(18)), ("leg_lengths", q)):
+        controller.GetInputPort(name).FixValue(controller_context, value)
+
+    def mean_ms(fn) -> float:
+        fn()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            fn()
+        return 1e3 * (time.perf_counter() - t0) / steps
+
+    edges = obs.edges.reshape(36).copy()
+
+    def estimate():
+        edges[0] += 1e-12  # a new input each call, as in the loop (defeats the estimator's memo)
+        estimator.GetInputPort("leg_edges").FixValue(estimator_context, edges)
+        estimator.GetOutputPort("leg_directions").Eval(estimator_context)
+        estimator.GetOutputPort("leg_validity").Eval(estimator_context)
+
+    poses = AbstractValue.Make([RigidTransform(), X.to_drake()])
+    lengths = q.copy()
+
+    def sample():
+        camera.GetInputPort("body_poses").FixValue(camera_context, poses)  # invalidates the cached update
+        camera.EvalUniquePeriodicDiscreteUpdate(camera_context)
+
+    def servo():
+        lengths[0] += 1e-12
+        controller.GetInputPort("leg_lengths").FixValue(controller_context, lengths)
+        controller.EvalUniquePeriodicDiscreteUpdate(controller_context)
+
+    camera_ms = mean_ms(sample)
+    estimator_ms = mean_ms(estimate)
+    controller_ms = mean_ms(servo)
+    return {"camera_sample_ms": camera_ms, "direction_estimate_ms": estimator_ms, "servo_update_ms": controller_ms,
+            "control_step_ms": camera_ms + estimator_ms + controller_ms}
+
+
+def pose_between(a, b, fraction: float):
+    """The pose a fraction of the way from a to b (translation and rotation vector interpolated)."""
+    from models.pose import Pose
+    from models.so3 import rotation_from_rotvec, rotvec_from_rotation
+
+    w = rotvec_from_rotation(a.R.T @ b.R)
+    return Pose(a.R @ rotation_from_rotvec(fraction * w), a.p + fraction * (b.p - a.p))
+
+
+def run(args) -> int:
+    import sys
+
+    from diagrams.closed_loop import simulate_closed_loop
+    from diagrams.plant import benchmark_bare_plant
+    from models.config import load_config
+    from models.errors import ConfigError
+    from models.io import to_json_text, write_json_atomic
+
+    cfg = load_config(args.config)
+    duration = float(cfg.raw["scenario"]["duration"] if args.duration is None else args.duration)
+    if not duration > 0 or args.repeat < 1 or args.steps < 1:
+        raise ConfigError("--duration must be positive, --repeat and --steps at least 1")
+    closed, bare = None, None
+    for k in range(args.repeat):
+        sys.stderr.write(f"bench: closed loop, run {k + 1}/{args.repeat} ({duration:g} s simulated)\n")
+        s = simulate_closed_loop(cfg, duration=duration).summary
+        if closed is None or s["wall_time_s"] < closed["wall_time_s"]:
+            closed = s
+        sys.stderr.write(f"bench: bare plant, run {k + 1}/{args.repeat}\n")
+        b = benchmark_bare_plant(cfg, duration)
+        if bare is None or b["wall_time_s"] < bare["wall_time_s"]:
+            bare = b
+    sys.stderr.write("bench: LeafSystem control step timings\n")
+    steps = time_control_step(cfg, args.steps)
+    samples = closed["samples"]
+    result = {
+        "duration_s": duration,
+        "time_step_s": closed["time_step_s"],
+        "camera_rate_hz": closed["camera_rate_hz"],
+        "closed_loop_real_time_factor": closed["real_time_factor"],
+        "closed_loop_wall_time_s": closed["wall_time_s"],
+        "bare_plant_real_time_factor": bare["real_time_factor"],
+        "bare_plant_wall_time_s": bare["wall_time_s"],
+        "closed_loop_overhead_per_control_step_ms": 1e3 * (closed["wall_time_s"] - bare["wall_time_s"]) / samples,
+        **steps,
+        "closed_loop_final_position_error_mm": closed["final_position_error_mm"],
+        "closed_loop_fitted_decay_rate": closed["fitted_decay_rate"],
+        "repeat": args.repeat,
+    }
+    if args.out:
+        write_json_atomic(args.out, result)
+    if args.json:
+        print(to_json_text(result), end="")
+    else:
+        print(f"closed loop ({duration:g} s, {samples} control steps): real-time factor {result['closed_loop_real_time_factor']:.1f} "
+              f"({result['closed_loop_wall_time_s']:.3f} s wall)")
+        print(f"bare plant  ({duration:g} s, step {result['time_step_s'] * 1e3:g} ms): real-time factor "
+              f"{result['bare_plant_real_time_factor']:.1f} ({result['bare_plant_wall_time_s']:.3f} s wall)")
+        print(f"per control step: camera {steps['camera_sample_ms']:.3f} ms + estimator {steps['direction_estimate_ms']:.3f} ms "
+              f"+ controller {steps['servo_update_ms']:.3f} ms = {steps['control_step_ms']:.3f} ms; "
+              f"closed-loop overhead over the bare plant {result['closed_loop_overhead_per_control_step_ms']:.3f} ms")
+    return 0
