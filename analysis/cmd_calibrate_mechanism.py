@@ -60,7 +60,10 @@ def run(args) -> int:
         raise CalibrationError(f"--noise-deg must be a non-negative number, got {noise_deg}")
     seed = cfg.seed if args.seed is None else args.seed
     observed = parse_plan(args.legs)
-    locations = args.camera_locations or (len(observed) if observed else (1 if args.mechanism == "i4" else 2))
+    if args.camera_locations is not None:
+        locations = args.camera_locations
+    else:
+        locations = len(observed) if observed else (1 if args.mechanism == "i4" else 2)
     if observed is not None and args.camera_locations is not None and args.camera_locations != len(observed):
         raise CalibrationError(f"--legs lists {len(observed)} camera locations but --camera-locations is {args.camera_locations}")
 

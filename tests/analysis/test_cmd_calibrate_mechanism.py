@@ -1,0 +1,45 @@
+"""`legvision calibrate-mechanism`: result files, bad input as one line and exit code 2, nothing half-written."""
+import json
+
+import pytest
+
+from diagrams.cli import main
+
+REQUIRED = [
+    "parameters", "max_parameter_error_mm", "joint_centre_rms_mm",
+    "displacement_gap_mean_um_before", "displacement_gap_mean_um_after",
+    "displacement_gap_std_mm_before", "displacement_gap_std_mm_after",
+]
+
+
+def test_i4_writes_result_json_and_report(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["calibrate-mechanism", "--mechanism", "i4", "--noise-deg", "0", "--seed", "3", "--json", "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    saved = json.loads((out / "result.json").read_text())
+    assert printed == saved
+    for key in REQUIRED:
+        assert key in saved
+    assert set(saved["parameters"]["L"]) == {"a_priori", "identified", "truth"}
+    assert saved["max_parameter_error_mm"] < 1e-3
+    report = (out / "report.md").read_text()
+    assert "Table II" in report and "1.0213" in report and "-63.0" in report
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--mechanism", "delta"], "unknown mechanism 'delta'"),
+        (["--mechanism", "hexaglide", "--legs", "1,2,3,4,5;2,3,4,5"], "leg(s) [6] never observed"),
+        (["--images-per-actuator", "1"], "N_I >= 2"),
+        (["--noise-deg", "-0.1"], "non-negative"),
+        (["--camera-locations", "0"], "at least 1"),
+        (["--mechanism", "hexaglide", "--legs", "1,x"], "not a list of leg numbers"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, message):
+    out = tmp_path / "run"
+    assert main(["calibrate-mechanism", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1] and err[-1].startswith("legvision calibrate-mechanism: error:")
+    assert not out.exists()
