@@ -75,7 +75,8 @@ class PosedLegsScene:
         """Colour image (H, W, 4) uint8 RGBA at X_WE; with label=True also the label image (H, W) int."""
         self.hexapod.set_initial_pose(self.context, X_WE)
         rgba = np.array(self.sensor.color_image_output_port().Eval(self._sensor_context).data)
-        if not label:
-            return rgba
-        labels = np.array(self.sensor.label_image_output_port().Eval(self._sensor_context).data)[..., 0]
-        return rgba, labels
+        return (rgba, self.label_image()) if label else rgba
+
+    def label_image(self) -> np.ndarray:
+        """Label image (H, W) int at the pose last rendered (body index of each tube, see leg_labels)."""
+        return np.array(self.sensor.label_image_output_port().Eval(self._sensor_context).data)[..., 0]

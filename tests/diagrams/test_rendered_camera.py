@@ -11,6 +11,7 @@ from models.so3 import rotation_from_rotvec
 
 pytest.importorskip("pydrake")
 
+from analysis import image_noise  # noqa: E402
 from diagrams.posed_legs_scene import Occluder, PosedLegsScene  # noqa: E402
 from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings  # noqa: E402
 
@@ -27,22 +28,7 @@ def poses(cfg):
 
 
 def visible_fraction(cfg, scene, labels, obs, i, length):
-    """Share of the tube's exact silhouette (shrunk by 2 px) that shows the tube's label."""
-    cam = cfg.camera
-    ends = cam.project(np.stack([obs.p_CA[i], obs.p_CA[i] + length * obs.u_C[i]]))
-    lines = [cam.line_to_pixels(e) for e in obs.edges[i]]
-    t = np.linspace(0.05, 0.95, 60)[:, None]
-    axis_pts = ends[0] + t * (ends[1] - ends[0])
-    samples = []
-    for s in np.linspace(0.1, 0.9, 5):
-        # points between the two edges: move from the axis towards each edge, stopping 2 px inside
-        for l in lines:
-            d = -(axis_pts @ l[:2] + l[2])  # distance from each axis point to the edge
-            samples.append(axis_pts + s * (d[:, None] - 2.0) * l[:2])
-    pts = np.round(np.concatenate(samples)).astype(int)
-    inside = (pts[:, 0] >= 0) & (pts[:, 0] < cam.width) & (pts[:, 1] >= 0) & (pts[:, 1] < cam.height)
-    hits = labels[pts[inside, 1], pts[inside, 0]] == scene.leg_labels[i]
-    return hits.sum() / len(pts)
+    return image_noise.visible_fraction(cfg, labels, scene.leg_labels[i], obs.p_CA[i], obs.u_C[i], obs.edges[i], length)
 
 
 @pytest.fixture(scope="module")
