@@ -122,3 +122,46 @@ def test_rendered_camera_in_a_diagram_is_a_drop_in_for_leg_camera(cfg):
     assert np.all(visibility == 1.0)
     assert np.mean(angle_deg(edges.reshape(6, 2, 3), obs.edges)) < 0.05
     assert np.all(uncertainty > 0.0) and np.all(uncertainty < np.deg2rad(0.1))
+
+
+def test_losing_every_leg_stops_the_servo(cfg):
+    """A wall between camera and robot: every leg lost, the controller commands zero and flags the stop."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.plant import add_actuated_hexapod
+    from diagrams.posed_legs_scene import _add_occluders
+    from diagrams.rendered_camera import add_rendered_leg_camera
+    from systems.desired_leg_directions import DesiredLegDirections
+    from systems.leg_direction_estimator import LegDirectionEstimator
+    from systems.leg_servo_controller import STATUS_TOO_FEW_LEGS, LegServoController
+
+    g, camera = cfg.geometry, cfg.camera
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    wall = Occluder(Pose(camera.X_WC.R, camera.X_WC.apply([0.0, 0.0, 0.3])), (2.0, 2.0, 0.01))
+    _add_occluders(hexapod.scene_graph, (wall,))
+    cam = add_rendered_leg_camera(builder, hexapod, cfg)
+    estimator = builder.AddSystem(LegDirectionEstimator(g, camera))
+    desired = builder.AddSystem(DesiredLegDirections(g, camera, cfg.goal_pose()))
+    controller = builder.AddSystem(LegServoController(camera.X_CW.apply(g.p_WA), g, 1.0, range(6), True, rate_hz=15.0))
+    builder.Connect(cam.leg_edges_output, estimator.GetInputPort("leg_edges"))
+    builder.Connect(cam.leg_visibility_output, estimator.GetInputPort("leg_visibility"))
+    for name in ("leg_directions", "leg_validity"):
+        builder.Connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
+    builder.Connect(desired.get_output_port(0), controller.GetInputPort("desired_leg_directions"))
+    builder.Connect(hexapod.leg_lengths_output, controller.GetInputPort("leg_lengths"))
+    builder.Connect(controller.GetOutputPort("leg_velocity_command"), hexapod.command_input)
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    hexapod.set_initial_pose(context, g.home_pose())
+    simulator.Initialize()
+    commands = []
+    for t in (0.05, 0.15, 0.25):
+        simulator.AdvanceTo(t)
+        c = controller.GetMyContextFromRoot(context)
+        commands.append(controller.GetOutputPort("leg_velocity_command").Eval(c))
+        assert controller.GetOutputPort("servo_status").Eval(c)[0] == STATUS_TOO_FEW_LEGS
+    assert np.all(cam.leg_visibility_output.Eval(cam.tracker.GetMyContextFromRoot(context)) == 0.0)
+    assert np.all(np.array(commands) == 0.0)
+    np.testing.assert_allclose(hexapod.leg_lengths(context), g.stroke_min, atol=1e-5)
