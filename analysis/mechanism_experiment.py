@@ -30,6 +30,7 @@ from models.so3 import rotation_angle_between, rotation_from_rotvec, unit
 
 MECHANISMS = ("i4", "hexaglide")
 BOARD_NOISE_STD = 0.2e-3  # m, calibration-board displacement noise (Section V-E)
+STAGE2_STROKE = 0.3  # m between the two locked actuator positions of step 1 (eq. 6), Hexaglide
 
 
 # ---------------------------------------------------------------- platforms (how the end-effector moves)
@@ -40,8 +41,8 @@ class RigidPlatform:
 
     p_EB: np.ndarray
     nominal: Pose
-    position_spread: float = 0.04
-    angle_spread: float = 0.10
+    position_spread: float = 0.10
+    angle_spread: float = 0.15
 
     def points(self, X_BE: Pose) -> np.ndarray:
         return rigid_platform_points(self.p_EB, X_BE)
@@ -140,12 +141,12 @@ def i4_cameras(count: int, H: float) -> tuple[CameraModel, ...]:
 
 
 def hexaglide_cameras(count: int) -> tuple[CameraModel, ...]:
-    """Cameras below the platform on a circle, each looking up at the rails."""
+    """Cameras 2.2 m from the rails on the platform side, on a 0.3 m circle, each looking at the legs."""
     cams = []
     for a in range(count):
-        phi = -np.pi / 2 + 2 * np.pi * a / max(count, 1) * (0.5 if count == 2 else 1.0)
-        pos = np.array([0.6 * np.cos(phi), 0.6 * np.sin(phi), 1.9])
-        cams.append(CameraModel(1024, 768, 700.0, 700.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.25], up_W=(1.0, 0.0, 0.0))))
+        phi = 2 * np.pi * a / count
+        pos = np.array([0.3 * np.cos(phi), 0.3 * np.sin(phi), 2.2])
+        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.25], up_W=(0.0, 1.0, 0.0))))
     return tuple(cams)
 
 
@@ -236,7 +237,7 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
     for alpha, legs in enumerate(observed):
         if progress:
             progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
-        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - 0.05, q_nominal[j] + 0.05], images_per_locked_actuator, rng)) for j in legs]
+        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - STAGE2_STROKE / 2, q_nominal[j] + STAGE2_STROKE / 2], images_per_locked_actuator, rng)) for j in legs]
         residuals += [p.residuals for p in per_leg]
         locations.append(lc.LocationStep1(legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]), np.array([p.v_C for p in per_leg])))
         views.append(pose_set_views(sim, alpha, configs, rng))

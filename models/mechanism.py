@@ -132,24 +132,30 @@ def in_intrinsic_frames(mech: Mechanism, p_EB: np.ndarray, frame_legs=(0, 1, 2))
     return new, X_E_old.apply(p_EB), X_oldB, X_oldE
 
 
-def hexaglide_like(bar_radius: float = 0.012) -> tuple[Mechanism, np.ndarray]:
+def hexaglide_like(bar_radius: float = 0.012, planar: bool = False) -> tuple[Mechanism, np.ndarray]:
     """A six-leg Hexaglide-like mechanism, nominal design (spherical joints at A_j and B_j).
 
-    Six parallel rails along x in the plane z = 0 (y = -0.55, -0.45, -0.05, 0.05, 0.45, 0.55 m),
-    legs of 0.75 m, the two of a pair leaning opposite ways along x (branch -1, +1), platform joints on a 0.15 m
-    hexagon-like pattern, platform at about z = 0.5 m. Returns (mechanism, p_EB).
+    Six parallel rails along x (y = -0.55, -0.45, -0.05, 0.05, 0.45, 0.55 m), legs of 0.9 m, the
+    two of a pair leaning opposite ways along x (branch -1, +1), platform joints on a 0.15 m
+    circle, platform at about z = 0.5 m. Unless `planar`, the two middle rails sit 0.2 m further
+    from the platform and the middle platform joints 0.06 m out of the platform plane: with all
+    joint centres coplanar, F1 and F3 (eq. 8, 16) depend on the out-of-plane coordinates only at
+    second order and those come out badly (docs/calibrate_mechanism.md). Returns (mechanism, p_EB).
     """
     rail_y = np.array([-0.55, -0.45, -0.05, 0.05, 0.45, 0.55])
-    p_BA0 = np.stack([np.array([-0.6, 0.5, -0.55, 0.55, -0.5, 0.6]), rail_y, np.zeros(6)], axis=1)
+    rail_z = np.zeros(6) if planar else np.array([0.0, 0.0, -0.2, -0.2, 0.0, 0.0])
+    p_BA0 = np.stack([np.array([-0.6, 0.5, -0.55, 0.55, -0.5, 0.6]), rail_y, rail_z], axis=1)
     w_B = np.tile([1.0, 0.0, 0.0], (6, 1))
     # Pairs (0,1), (2,3), (4,5) sit on neighbouring rails and end near each other on the platform.
     ang = np.deg2rad([-100.0, -80.0, 170.0, 10.0, 80.0, 100.0])
     p_EB = 0.15 * np.stack([np.cos(ang), np.sin(ang), np.zeros(6)], axis=1)
+    if not planar:
+        p_EB[2:4, 2] = 0.06
     mech = Mechanism(
         name="hexaglide",
         p_BA0=p_BA0,
         w_B=w_B,
-        lengths=np.full(6, 0.75),
+        lengths=np.full(6, 0.9),
         branch=np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0]),
         bar_offsets_B=np.zeros((6, 1, 3)),
         bar_radius=bar_radius,
