@@ -102,7 +102,8 @@ def run(args) -> int:
             "(check --x/--y/--z and the angle ranges)"
         )
     sys.stderr.write(f"singularity: scanning {len(p)} poses ...\n")
-    values, reachable, seconds = scan_measures(g, cam, R, p)
+    legs = list(cfg.section("controller")["legs"])
+    values, reachable, seconds = scan_measures(g, cam, R, p, legs=legs)
     summary = summarize_scan(values, reachable, R, p, args.threshold)
     rates = {m: len(p) / seconds[m] for m in MEASURES}
     sys.stderr.write(f"singularity: {int(reachable.sum())} reachable; ambiguity search ...\n")
@@ -119,6 +120,7 @@ def run(args) -> int:
         "box_low": {"position_m": box.low[:3], "rpy_deg": np.rad2deg(box.low[3:])},
         "box_high": {"position_m": box.high[:3], "rpy_deg": np.rad2deg(box.high[3:])},
         "threshold_inverse_condition": args.threshold,
+        "servoed_legs_in_N": legs,
         "min_inverse_condition_D_inv": summary["D_inv_camera"]["min_inverse_condition"],
         "min_inverse_condition_D_platform": summary["D_platform"]["min_inverse_condition"],
         "min_inverse_condition_N": summary["N_camera"]["min_inverse_condition"],
@@ -126,7 +128,7 @@ def run(args) -> int:
         "reference_points": {
             "D_inv_camera": "eq. (13) in the camera frame, twist of the camera at the optical centre; columns m/s and rad/s",
             "D_platform": "rows [u_i, (B_i - E) x u_i] in the base frame about the platform centre E; metres and radians",
-            "N_camera": "eq. (29) N^T (18x6) at convergence (u_di = u_i), twist at the optical centre; columns m/s and rad/s",
+            "N_camera": "eq. (29) N^T (3 x servoed legs by 6) at convergence (u_di = u_i), twist at the optical centre; columns m/s and rad/s",
         },
         "poses_per_second": rates["D_inv_camera"],
         "poses_per_second_note": "poses_per_second = D_inv scan (inverse kinematics + eq. 13 + singular values); per measure below",
@@ -212,7 +214,7 @@ def _figures(cfg, box, args, out) -> list[str]:
         x = np.tile(base, (A.size, 1))
         x[:, i], x[:, j] = A.ravel(), B.ravel()
         R_WE = rotation_from_rpy(x[:, 3:])
-        values, reachable, _ = scan_measures(g, cfg.camera, R_WE, x[:, :3])
+        values, reachable, _ = scan_measures(g, cfg.camera, R_WE, x[:, :3], legs=cfg.section("controller")["legs"])
         det = platform_jacobian_determinant(g, R_WE, x[:, :3]).reshape(A.shape)
         ax_a = np.rad2deg(A) if i >= 3 else A
         ax_b = np.rad2deg(B) if j >= 3 else B

@@ -6,7 +6,7 @@ s_min / s_max, both from the eigenvalues of J^T J):
     the optical centre; columns m/s and rad/s (entries: 1 and metres). It depends on the camera pose.
   - "D_platform": rows [u_i^T, ((B_i - E) x u_i)^T] (models.hexapod.inverse_jacobian_about) about the
     platform centre E, metres and radians, in W. Home pose: cond = 7.29 with the DeltaLab geometry.
-  - "N_camera": the stacked N^T (18 x 6) of eq. (29) at convergence (u_di = u_i, the pose taken as
+  - "N_camera": the stacked N^T (3 len(legs) x 6) of eq. (29) at convergence (u_di = u_i, the pose taken as
     its own goal), twist at the optical centre in C; columns 1/m (per m/s) and dimensionless.
 Both D matrices lose rank together (the six leg lines become linearly dependent: the robot's parallel
 singularities); only their conditioning depends on the reference point and the units.
@@ -71,8 +71,12 @@ def scan_measures(
     p_WE: np.ndarray,
     measures=MEASURES,
     chunk: int = 50_000,
+    legs=range(6),
 ) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, float]]:
     """s_min and inverse condition of each measure at every pose, plus the within-stroke mask.
+
+    N^T stacks the servoed `legs` (3 len(legs) x 6): with six legs its rank loss is not generic, with
+    three it happens on surfaces (6 x 6 after removing the u_i components).
 
     Returns ({"<measure>_s_min": (n,), "<measure>_inverse_condition": (n,)}, reachable (n,),
     {measure: seconds spent, including the inverse kinematics}).
@@ -96,7 +100,7 @@ def scan_measures(
                 if m == "D_inv_camera":
                     J = inverse_differential_kinematics(u_C, A)
                 else:
-                    J = stacked_N_T(u_C, A, q, u_C, range(6))
+                    J = stacked_N_T(u_C, A, q, u_C, legs)
             s_min, s_max = singular_values_extremes(J)
             out[f"{m}_s_min"][sl] = s_min
             out[f"{m}_inverse_condition"][sl] = s_min / s_max

@@ -153,3 +153,44 @@ def test_cli_small_run_writes_json_and_figures(tmp_path, capsys):
         assert data[key] > 0
     for f in data["figures"]:
         assert (out / f).stat().st_size > 1000
+
+
+def test_three_leg_servo_has_N_singularities_inside_the_stroke(cfg):
+    """With legs (0, 2, 4) N^T loses rank in the reachable workspace: a twist keeps those three directions."""
+    g, cam = cfg.geometry, cfg.camera
+    box = WorkspaceBox([-0.3, -0.3, 0.18, -1.0, -1.0, -1.0], [0.3, 0.3, 0.58, 1.0, 1.0, 1.0])
+    R, p, _ = sg.pose_grid(box, 7)
+    values, reachable, _ = sg.scan_measures(g, cam, R, p, measures=("N_camera",), legs=(0, 2, 4))
+    ic = np.where(reachable, values["N_camera_inverse_condition"], np.inf)
+    k = int(np.argmin(ic))
+    assert ic[k] < 2e-2
+    # Refine the grid minimum locally (Nelder-Mead on rpy and position, stroke as a penalty).
+    from scipy.optimize import minimize
+
+    def measure(x, legs=(0, 2, 4)):
+        v, ok, _ = sg.scan_measures(g, cam, rotation_from_rpy(x[3:])[None], x[None, :3], measures=("N_camera",), legs=legs)
+        return v["N_camera_inverse_condition"][0] + (0.0 if ok[0] else 1.0)
+
+    x0 = np.concatenate([p[k], [np.arctan2(R[k][2, 1], R[k][2, 2]), -np.arcsin(R[k][2, 0]), np.arctan2(R[k][1, 0], R[k][0, 0])]])
+    assert measure(x0) == pytest.approx(ic[k])
+    x = minimize(measure, x0, method="Nelder-Mead", options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 3000}).x
+    assert measure(x) < 1e-4
+    assert measure(x, legs=range(6)) > 0.01  # six legs: far from singular there
+    # Independent check: the platform twist along N^T's null vector changes legs 0, 2, 4 directions
+    # only to second order, the other legs to first order.
+    X = Pose(rotation_from_rpy(x[3:]), x[:3])
+    q, u_W, _ = inverse_kinematics_batch(g, X.R[None], X.p[None])
+    u_C = cam.X_CW.rotate(u_W[0])
+    N_T = stack_rows(interaction_matrices_N(interaction_matrices_M(u_C, cam.X_CW.apply(g.p_WA), q[0]), u_C)[[0, 2, 4]])
+    tau = np.linalg.svd(N_T)[2][-1]  # camera twist about the optical centre in C; platform moves with -tau
+    w_C, v_C = -tau[3:], -tau[:3]
+    from models.so3 import rotation_from_rotvec
+
+    def directions(dt):
+        dR = rotation_from_rotvec(w_C * dt)
+        X_CE = cam.X_CW @ X
+        moved = cam.X_WC @ Pose(dR @ X_CE.R, dR @ X_CE.p + v_C * dt)
+        return inverse_kinematics_batch(g, moved.R[None], moved.p[None])[1][0]
+
+    change = np.linalg.norm(directions(1e-4) - directions(0.0), axis=1)
+    assert np.all(change[[0, 2, 4]] < 0.1 * change[[1, 3, 5]].min())
