@@ -127,6 +127,7 @@ def run(args) -> int:
         "camera_rate_hz": closed["camera_rate_hz"],
         "closed_loop_real_time_factor": closed["real_time_factor"],
         "closed_loop_wall_time_s": closed["wall_time_s"],
+        "closed_loop_cpu_real_time_factor": closed["cpu_real_time_factor"],
         "bare_plant_real_time_factor": bare["real_time_factor"],
         "bare_plant_wall_time_s": bare["wall_time_s"],
         "closed_loop_overhead_per_control_step_ms": 1e3 * (closed["wall_time_s"] - bare["wall_time_s"]) / samples,
@@ -141,7 +142,7 @@ def run(args) -> int:
         print(to_json_text(result), end="")
     else:
         print(f"closed loop ({duration:g} s, {samples} control steps): real-time factor {result['closed_loop_real_time_factor']:.1f} "
-              f"({result['closed_loop_wall_time_s']:.3f} s wall)")
+              f"({result['closed_loop_wall_time_s']:.3f} s wall; {result['closed_loop_cpu_real_time_factor']:.1f} in CPU time)")
         print(f"bare plant  ({duration:g} s, step {result['time_step_s'] * 1e3:g} ms): real-time factor "
               f"{result['bare_plant_real_time_factor']:.1f} ({result['bare_plant_wall_time_s']:.3f} s wall)")
         print(f"per control step: camera {steps['camera_sample_ms']:.3f} ms + estimator {steps['direction_estimate_ms']:.3f} ms "

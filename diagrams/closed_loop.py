@@ -206,12 +206,13 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
         visualizer.StartRecording()
     loop_start = time.perf_counter()
     simulator.Initialize()
-    wall = 0.0
+    wall, cpu = 0.0, 0.0
     for k in range(n):
-        start_wall = time.perf_counter()
+        start_wall, start_cpu = time.perf_counter(), time.process_time()
         # Read just after the controller's update of sample k (it happens CONTROLLER_LATENCY_S after).
         simulator.AdvanceTo(k * period + 2 * CONTROLLER_LATENCY_S)
         wall += time.perf_counter() - start_wall
+        cpu += time.process_time() - start_cpu
         times[k] = k * period
         for name, port in logged.items():
             rows[name][k] = port.Eval(port_contexts[name])
@@ -244,7 +245,8 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
         p_CA_estimate_error_max_mm=float(1e3 * np.max(np.linalg.norm(p_CA - true_p_CA, axis=1))),
         goal_rcond=rcond, time_step_s=float(cfg.raw["simulation"]["time_step"]),
         wall_time_s=wall, real_time_factor=(duration + 2 * CONTROLLER_LATENCY_S) / wall,
-        wall_time_with_logging_s=total_wall,
+        wall_time_with_logging_s=total_wall, cpu_time_s=cpu,
+        cpu_real_time_factor=(duration + 2 * CONTROLLER_LATENCY_S) / max(cpu, 1e-9),
     ))
     return result
 
