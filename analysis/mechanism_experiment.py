@@ -141,11 +141,12 @@ def i4_cameras(count: int, H: float) -> tuple[CameraModel, ...]:
 
 
 def hexaglide_cameras(count: int) -> tuple[CameraModel, ...]:
-    """Cameras 2.2 m from the rails on the platform side, on a 0.3 m circle, each looking at the legs."""
+    """Cameras 2.2 m from the rails on the platform side, on a 0.8 m circle starting at -y, each looking at
+    the legs (off the x-z plane in which the legs lean, so that no leg points at a camera)."""
     cams = []
     for a in range(count):
-        phi = 2 * np.pi * a / count
-        pos = np.array([0.3 * np.cos(phi), 0.3 * np.sin(phi), 2.2])
+        phi = -np.pi / 2 + 2 * np.pi * a / count
+        pos = np.array([0.8 * np.cos(phi), 0.8 * np.sin(phi), 2.2])
         cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.25], up_W=(0.0, 1.0, 0.0))))
     return tuple(cams)
 
