@@ -346,12 +346,10 @@ def _global_covariance(S, block=slice(0, 18)):
 
 
 def rigid_fit(P: np.ndarray, Q: np.ndarray) -> Pose:
-    """Least-squares rigid transform X with Q ~ X P (Kabsch/Umeyama without scale)."""
-    cp, cq = P.mean(axis=0), Q.mean(axis=0)
-    Uu, _, Vt = np.linalg.svd((Q - cq).T @ (P - cp))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Uu @ Vt))])
-    R = Uu @ D @ Vt
-    return Pose(R, cq - R @ cp)
+    """The rigid X with Q ~ X P in the least-squares sense (SVD; imported lazily: it pulls in scipy)."""
+    from analysis.leg_calibration import absolute_orientation
+
+    return absolute_orientation(P, Q)
 
 
 def camera_to_base_from_design(p_CA: np.ndarray, p_WA_design: np.ndarray) -> Pose:
