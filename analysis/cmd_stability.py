@@ -27,6 +27,8 @@ def add_arguments(p):
     p.add_argument("--directions", type=int, default=16, help="random perturbation direction sets for the robustness radius (default 16)")
     p.add_argument("--desired", choices=("goal", "local"), default="goal",
                    help="desired leg directions in N^T: the configured goal's (default) or each pose's own (at convergence)")
+    p.add_argument("--drake", action="store_true",
+                   help="evaluate the trajectory margins on the Drake closed loop (simulate_closed_loop) instead of the kinematic loop")
     add_box_arguments(p)
     p.add_argument("--seed", type=int, help="random seed (default: noise.seed of the configuration)")
     p.add_argument("--json", action="store_true", help="print the JSON summary on stdout")
@@ -98,9 +100,17 @@ def run(args) -> int:
     goal_margins = st.condition_margins(goal_true, goal_true.u_C, p_CA_hat[None], goal_q_hat, goal_true.u_C, legs)
     slowest = _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw)
 
-    sys.stderr.write("stability: kinematic loop from home to the goal ...\n")
     duration = float(cfg.section("scenario")["duration"])
-    trajectory = lin.simulate(estimated, g.home_pose(), period, duration)
+    drake_summary = None
+    if args.drake:
+        from diagrams.closed_loop import simulate_closed_loop
+
+        sys.stderr.write("stability: Drake closed loop from home to the goal ...\n")
+        sim = simulate_closed_loop(cfg, noise_deg=noise_deg, seed=seed, p_CA_estimate=p_CA_hat)
+        trajectory, drake_summary = sim.platform_poses, sim.summary
+    else:
+        sys.stderr.write("stability: kinematic loop from home to the goal ...\n")
+        trajectory = lin.simulate(estimated, g.home_pose(), period, duration)
     Rt = np.stack([X.R for X in trajectory])
     pt = np.stack([X.p for X in trajectory])
     tt = st.legs_in_camera(g, cam, Rt, pt)
@@ -146,6 +156,8 @@ def run(args) -> int:
         "slowest_rate_vs_calib_error": {"radius_mm": 1e3 * radii, "worst_slowest_rate": slowest},
         "goal_linearization_unstable_from_mm": _first_crossing(1e3 * radii, slowest),
         "trajectory": {
+            "source": "drake simulate_closed_loop" if args.drake else "kinematic loop (legs follow q_dot exactly)",
+            "drake_summary": drake_summary,
             "duration_s": duration,
             "min_margin_34": float(np.nanmin(traj_margins["34"])),
             "min_margin_35": float(np.nanmin(traj_margins["35"])),
@@ -249,7 +261,7 @@ def _figures(out, margins, r, traj_margins, period) -> list[str]:
         ax.plot(t, traj_margins[k], label=f"eq. ({k})")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("positivity margin")
-    ax.set_title("along the kinematic closed loop from home to the goal", fontsize=9)
+    ax.set_title(f"along the {r['trajectory']['source']}, home to goal", fontsize=9)
     ax.legend(fontsize=8)
     save_figure_atomic(fig, f"{out}/trajectory_margins.png")
     return ["margins_histogram.png", "robustness.png", "trajectory_margins.png"]

@@ -163,3 +163,16 @@ def test_cli_small_run_writes_json_and_figures(tmp_path, capsys):
     np.testing.assert_allclose(np.array(data["linearized_eigenvalues_perfect_calibration"])[:, 0], -1.0, rtol=1e-3)
     for f in data["figures"]:
         assert (out / f).stat().st_size > 1000
+
+
+def test_cli_trajectory_margins_on_the_drake_loop(tmp_path, capsys):
+    conf = tmp_path / "c.toml"
+    conf.write_text("[scenario]\nduration = 0.4\n")
+    out = tmp_path / "o"
+    code, _, _ = run(["stability", "--config", str(conf), "--drake", "--samples", "5", "--directions", "1",
+                      "--calib-error-mm", "5", "--out", str(out)], capsys)
+    assert code == 0
+    t = json.loads((out / "stability.json").read_text())["trajectory"]
+    assert t["source"].startswith("drake")
+    assert 0 < t["min_margin_35"] < 1 and 0 < t["min_margin_36"] < 1
+    assert t["drake_summary"]["p_CA_estimate_error_max_mm"] == pytest.approx(5.0)
