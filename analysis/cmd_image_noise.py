@@ -21,6 +21,9 @@ def add_arguments(p):
     p.add_argument("--out", default="results/image_noise", help="output folder (default results/image_noise)")
     p.add_argument("--no-calibration", action="store_true", help="skip the calibration from rendered extremal configurations")
     p.add_argument("--annotated", type=int, default=3, help="annotated frames written (default 3)")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="also servo the default scenario through rendered images and through the geometric camera "
+                        "(exact and at the matching amplitude): closed_loop.json, E_sq.png, camera frames and camera_servo.gif")
 
 
 def run(args) -> int:
@@ -62,6 +65,12 @@ def run(args) -> int:
                                                           progress=imn.stderr_progress("image-noise: calibration"))
     summary.update(frames=len(poses), seed=seed, config=cfg.source,
                    camera={"width": cfg.camera.width, "height": cfg.camera.height, "fx": cfg.camera.fx})
+    if args.closed_loop:
+        summary["closed_loop"], results = imn.closed_loop_comparison(cfg, round(a, 4))
+        imn.plot_E_sq(results, out / "E_sq.png")
+        from analysis.render_media import write_servo_media
+
+        write_servo_media(cfg, results["rendered"], out / "servo_frames")
     write_json_atomic(out / "image_noise.json", summary)
     _figure(cfg, poses, errors, a, rng, out / "image_noise.png")
     for k in np.linspace(0, len(poses) - 1, min(args.annotated, len(poses))).round().astype(int):
@@ -125,4 +134,8 @@ def _print(s, out):
               f"{c['geometric_point_error_mm_max_median']:.2f} mm (median of {c['geometric_repetitions']})")
     elif c:
         print(f"  calibration: {c['error']}")
-    print(f"written: {out}/image_noise.json, image_noise.png, annotated_*.png")
+    for name, r in s.get("closed_loop", {}).items():
+        print(f"  closed loop {name}: final error {r['final_position_error_mm']:.3f} mm, {r['final_orientation_error_deg']:.4f} deg; "
+              f"E^T E at 1 s {r['E_sq_at_s'].get('1', float('nan')):.2e}, floor {r['E_sq_floor_last_2s_median']:.2e}; "
+              f"real-time factor {r['real_time_factor']:.2f}")
+    print(f"written: {out}/image_noise.json, image_noise.png, annotated_*.png" + (", E_sq.png, servo_frames/" if "closed_loop" in s else ""))

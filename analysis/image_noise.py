@@ -210,17 +210,15 @@ def _timing(seconds) -> dict:
     return {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "max": float(ms.max())}
 
 
-def rendered_calibration(cfg, rng, amplitude_deg: float, repetitions: int = 50, scene=None, progress=None) -> dict:
-    """Eq. (39) from tracked edges of the extremal configurations vs the geometric camera at `amplitude_deg`.
+def rendered_extremal_edges(cfg, problem, scene=None, progress=None):
+    """Tracked edges (n, 6, 2, 3), zeros where lost, and tracked flags (n, 6) of a CalibrationProblem's poses.
 
-    The tracker starts each configuration from the nominal pose (forward kinematics of the commanded
-    lengths); a leg it cannot track in a configuration is left out of that leg's least squares.
+    The tracker starts each configuration from its nominal pose (forward kinematics of the commanded
+    lengths, as the real robot would): the drop-in for analysis.calibration.kinematic_edges.
     """
-    from analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges
     from diagrams.posed_legs_scene import PosedLegsScene
     from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
-    problem = extremal_configurations(cfg.geometry, cfg.camera)
     scene = scene or PosedLegsScene(cfg)
     core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
     edges = np.zeros((problem.n, 6, 2, 3))
@@ -228,9 +226,22 @@ def rendered_calibration(cfg, rng, amplitude_deg: float, repetitions: int = 50, 
     for k, X in enumerate(problem.X_WE):
         core.reset(X)
         res = core.track(scene.render(X))
-        edges[k], tracked[k] = res.edges, res.valid  # zeros where invalid: they drop out of eq. (39)
+        edges[k], tracked[k] = res.edges, res.valid
         if progress:
             progress(k + 1, problem.n)
+    return edges, tracked
+
+
+def rendered_calibration(cfg, rng, amplitude_deg: float, repetitions: int = 50, scene=None, progress=None) -> dict:
+    """Eq. (39) from tracked edges of the extremal configurations vs the geometric camera at `amplitude_deg`.
+
+    A leg lost in a configuration has zero edges there, which drop out of its least squares
+    (they add nothing to H^T H nor to the right-hand side of eq. 39).
+    """
+    from analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges
+
+    problem = extremal_configurations(cfg.geometry, cfg.camera)
+    edges, tracked = rendered_extremal_edges(cfg, problem, scene, progress)
     if np.any(tracked.sum(0) < 3):
         return {"configurations": problem.n, "error": f"legs tracked in fewer than 3 configurations: {np.flatnonzero(tracked.sum(0) < 3).tolist()}"}
     p_CA, _ = estimate_linear_batch(edges, cfg.geometry.leg_radius)
@@ -261,3 +272,46 @@ def stderr_progress(label: str, every: int = 10):
             sys.stderr.write(f"{label} {k}/{n}\n")
             sys.stderr.flush()
     return report
+
+
+def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None) -> tuple[dict, dict]:
+    """The default scenario servoed through rendered images, and through the geometric camera without
+    noise and at `noise_deg` (the matching amplitude). Returns (summaries by name, results by name)."""
+    from diagrams.closed_loop import simulate_closed_loop
+
+    runs = {
+        "rendered": dict(camera="rendered"),
+        "geometric_exact": dict(camera="geometric", noise_deg=0.0),
+        "geometric_matched_noise": dict(camera="geometric", noise_deg=noise_deg),
+    }
+    results, summaries = {}, {}
+    for name, kw in runs.items():
+        sys.stderr.write(f"image-noise: closed loop, {name}\n")
+        r = simulate_closed_loop(cfg, duration=duration, **kw)
+        results[name] = r
+        s = {k: r.summary[k] for k in ("final_position_error_mm", "final_orientation_error_deg", "final_error_norm_sq",
+                                       "fitted_decay_rate", "expected_decay_rate", "real_time_factor", "wall_time_s",
+                                       "camera_rate_hz", "noise_deg", "safe_stop_samples", "min_valid_legs") if k in r.summary}
+        s["E_sq_at_s"] = {f"{t:g}": float(r.E_sq[np.argmin(np.abs(r.times - t))]) for t in (0, 1, 2, 3, 5, 7, 10) if t <= r.times[-1] + 1e-9}
+        s["E_sq_floor_last_2s_median"] = float(np.median(r.E_sq[r.times >= r.times[-1] - 2.0]))
+        summaries[name] = s
+    return summaries, results
+
+
+def plot_E_sq(results: dict, path) -> None:
+    """E^T E (eq. 20) vs time, log scale, for each run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from models.io import save_figure_atomic
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for name, r in results.items():
+        ax.semilogy(r.times, np.maximum(r.E_sq, 1e-16), label=f"{name} ({r.summary.get('camera_rate_hz', 0):g} Hz)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("E^T E")
+    ax.set_title("Servo error: rendered images vs geometric camera")
+    ax.legend()
+    save_figure_atomic(fig, path)
