@@ -134,10 +134,11 @@ def run(args) -> int:
         "condition_34_min_margin": float(np.nanmin(margins["34"])),
         "condition_35_min_margin": float(np.nanmin(margins["35"])),
         "condition_36_min_margin": float(np.nanmin(margins["36"])),
-        "fraction_of_workspace_stable": float(stable.sum() / len(stable)),
+        "fraction_of_workspace_stable": float(stable.sum() / len(stable)),  # unseen legs count as not stable
         "fraction_condition_34_holds": float(np.sum(seen & (margins["34"] > 0)) / len(seen)),
         "robustness_radius_mm": 1e3 * radius,
         "robustness_radius_condition_34_mm": 1e3 * radius_34,
+        "robustness_radius_is_search_limit": bool(radius >= radii[-1]),
         "robustness_method": (
             f"worst margin over {args.samples} poses x {args.directions} direction sets (each A_i moved by r along its own "
             "uniform random unit vector), on 21 values of r in [0, 200] mm, then bisection to 0.01 mm; conditions (35) and (36)"
