@@ -110,11 +110,13 @@ def fitted_log_slope(times: np.ndarray, values: np.ndarray) -> float | None:
 
 def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=None, use_joint_sensors=None,
                          seed=None, p_CA_estimate=None, camera="geometric", meshcat=None,
-                         goal: Pose | None = None, record_html: bool = False, progress: bool = False) -> ClosedLoopResult:
+                         goal: Pose | None = None, record_html: bool = False, progress: bool = False,
+                         realtime_rate: float | None = None) -> ClosedLoopResult:
     """Run the leg-direction servo (eq. 32) on the multibody hexapod; None = take it from cfg.
 
     Args beyond docs/interfaces.md: goal (default cfg.goal_pose of the home pose), record_html
-    (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr).
+    (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr),
+    realtime_rate (pace the simulation, e.g. 1.0 to watch it live in Meshcat).
     """
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
@@ -187,6 +189,8 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
     diagram = builder.Build()
 
     simulator = Simulator(diagram)
+    if realtime_rate is not None:
+        simulator.set_target_realtime_rate(float(realtime_rate))
     context = simulator.get_mutable_context()
     hexapod.set_initial_pose(context, start)
     logged = {"leg_edges": edges_out, "leg_visibility": visibility_out, **extra_camera_outputs,

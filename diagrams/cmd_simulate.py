@@ -56,7 +56,7 @@ def add_arguments(p):
     p.add_argument("--out", metavar="DIR", default="simulate_out", help="output folder (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
-    p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, keep serving until Ctrl-C")
+    p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")
 
 
 def config_with_overrides(cfg, args):
@@ -113,11 +113,14 @@ def run(args) -> int:
 
         meshcat = Meshcat()
         if args.meshcat:
-            print(f"Meshcat live view: {meshcat.web_url()}", file=sys.stderr, flush=True)
+            print(f"Meshcat live view: {meshcat.web_url()} (open it now; the run starts in 3 s, in real time)",
+                  file=sys.stderr, flush=True)
+            time.sleep(3.0)
     result = simulate_closed_loop(
         cfg, noise_deg=args.noise_deg, duration=args.duration, gain=args.gain, legs=legs,
         use_joint_sensors=False if args.no_joint_sensors else None, seed=args.seed, p_CA_estimate=p_CA,
         camera=args.camera, meshcat=meshcat, record_html=meshcat is not None, progress=True,
+        realtime_rate=1.0 if args.meshcat else None,
     )
     summary = dict(result.summary, calibration_file=args.calibration)
     out.mkdir(parents=True, exist_ok=True)

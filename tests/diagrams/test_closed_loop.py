@@ -83,3 +83,12 @@ def test_bad_scenarios_raise_a_clear_error(cfg):
                                    "scenario": {"goal_rotation_deg": [0.0, 0.0, 0.0]}})
     with pytest.raises(KinematicsError, match="singular goal"):
         simulate_closed_loop(parallel, duration=0.1)
+
+
+def test_rendered_camera_feeds_the_same_loop(cfg):
+    """--camera rendered: the VTK camera + edge tracker (issue 7) in place of LegCamera, 0.2 s (3 frames)."""
+    pytest.importorskip("diagrams.rendered_camera")
+    r = simulate_closed_loop(cfg, duration=0.2, camera="rendered")
+    assert r.summary["camera_rate_hz"] == cfg.raw["camera"]["rendered_rate_hz"]
+    assert r.summary["min_valid_legs"] >= 3 and r.summary["safe_stop_samples"] == 0
+    assert r.E_sq[-1] < r.E_sq[0]
