@@ -100,6 +100,20 @@ def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> floa
     return rcond
 
 
+def check_run_parameters(duration: float, gain: float, noise_deg: float, seed: int, camera: str = "geometric") -> None:
+    """Raise ConfigError for a non-positive duration or gain, a negative noise or seed, an unknown camera."""
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"duration must be positive, got {duration} s")
+    if not (np.isfinite(gain) and gain > 0):
+        raise ConfigError(f"gain must be positive, got {gain}")
+    if not (np.isfinite(noise_deg) and noise_deg >= 0):
+        raise ConfigError(f"noise must be a non-negative angle, got {noise_deg} deg")
+    if seed < 0:
+        raise ConfigError(f"seed must be a non-negative integer, got {seed}")
+    if camera not in CAMERAS:
+        raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+
+
 def fitted_log_slope(times: np.ndarray, values: np.ndarray) -> float | None:
     """Least-squares slope of log(values) against time (1/s), over samples above FIT_FLOOR."""
     keep = np.isfinite(values) & (values > FIT_FLOOR)
@@ -134,14 +148,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
     legs = resolve_legs(cfg, legs)
     use_joint_sensors = bool(ctrl_cfg["use_joint_sensors"] if use_joint_sensors is None else use_joint_sensors)
     seed = cfg.seed if seed is None else int(seed)
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be positive, got {duration} s")
-    if not (np.isfinite(gain) and gain > 0):
-        raise ConfigError(f"gain must be positive, got {gain}")
-    if not (np.isfinite(noise_deg) and noise_deg >= 0):
-        raise ConfigError(f"noise must be a non-negative angle, got {noise_deg} deg")
-    if camera not in CAMERAS:
-        raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    check_run_parameters(duration, gain, noise_deg, seed, camera)
     g = cfg.geometry
     true_p_CA = cfg.camera.X_CW.apply(g.p_WA)
     p_CA = true_p_CA if p_CA_estimate is None else np.asarray(p_CA_estimate, dtype=float).reshape(6, 3)

@@ -59,6 +59,21 @@ def add_arguments(p):
     p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")
 
 
+def check_output_folder(out) -> None:
+    """ConfigError unless `out` is (or can be created as) a writable folder; creates nothing."""
+    import os
+
+    from models.errors import ConfigError
+
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a folder")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {out}: cannot write into {parent}")
+
+
 def config_with_overrides(cfg, args):
     """The configuration with the command-line goal and adaptive-gain overrides applied (re-validated)."""
     import copy
@@ -75,30 +90,53 @@ def config_with_overrides(cfg, args):
     return merge_and_validate(raw, cfg.source)
 
 
-def run(args) -> int:
+def write_results(out, result, summary: dict, cfg, write_html: bool = True) -> None:
+    """summary.json, signals.npz, the three figures and the Meshcat recording into `out`, each atomically."""
     import io
+
+    import numpy as np
+
+    from diagrams.figures import save_figures
+    from models.io import write_bytes_atomic, write_json_atomic, write_text_atomic
+
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, times=result.times, leg_error_sq=result.leg_error_sq, E_sq=result.E_sq,
+                        platform_R=np.array([X.R for X in result.platform_poses]),
+                        platform_p=np.array([X.p for X in result.platform_poses]),
+                        **result.signals)
+    write_bytes_atomic(out / "signals.npz", buf.getvalue())
+    save_figures(result, cfg, out)
+    if result.meshcat_html is not None and write_html:
+        write_text_atomic(out / "meshcat_recording.html", result.meshcat_html)
+    write_json_atomic(out / "summary.json", summary)
+
+
+def run(args) -> int:
     import sys
     import time
     from pathlib import Path
 
-    import numpy as np
-
     from models.calibration_file import load_calibration
     from models.config import load_config
     from models.errors import ConfigError
-    from models.io import to_json_text, write_bytes_atomic, write_json_atomic, write_text_atomic
+    from models.io import to_json_text
 
     cfg = config_with_overrides(load_config(args.config), args)
     legs = parse_legs(args.legs) if args.legs is not None else None
     p_CA = load_calibration(args.calibration)["p_CA"] if args.calibration else None
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a folder")
+    check_output_folder(out)
 
-    from diagrams.closed_loop import check_scenario, resolve_legs, scenario_poses, simulate_closed_loop
-    from diagrams.figures import save_figures
+    from diagrams.closed_loop import (check_run_parameters, check_scenario, resolve_legs, scenario_poses,
+                                      simulate_closed_loop)
 
-    # Fail fast (one line, nothing written, no server started) on an impossible scenario.
+    # Fail fast (one line, nothing written, no server started) on bad values or an impossible scenario.
+    check_run_parameters(
+        cfg.raw["scenario"]["duration"] if args.duration is None else args.duration,
+        cfg.raw["controller"]["gain"] if args.gain is None else args.gain,
+        cfg.noise_deg if args.noise_deg is None else args.noise_deg,
+        cfg.seed if args.seed is None else args.seed, args.camera)
     start, goal = scenario_poses(cfg)
     check_scenario(cfg, start, goal, resolve_legs(cfg, legs),
                    cfg.camera.X_CW.apply(cfg.geometry.p_WA) if p_CA is None else p_CA)
@@ -123,17 +161,10 @@ def run(args) -> int:
         realtime_rate=1.0 if args.meshcat else None,
     )
     summary = dict(result.summary, calibration_file=args.calibration)
-    out.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, times=result.times, leg_error_sq=result.leg_error_sq, E_sq=result.E_sq,
-                        platform_R=np.array([X.R for X in result.platform_poses]),
-                        platform_p=np.array([X.p for X in result.platform_poses]),
-                        **result.signals)
-    write_bytes_atomic(out / "signals.npz", buf.getvalue())
-    save_figures(result, cfg, out)
-    if result.meshcat_html is not None and not args.no_html:
-        write_text_atomic(out / "meshcat_recording.html", result.meshcat_html)
-    write_json_atomic(out / "summary.json", summary)
+    try:
+        write_results(out, result, summary, cfg, write_html=not args.no_html)
+    except OSError as exc:
+        raise ConfigError(f"cannot write the results into {out}: {exc.strerror or exc}") from None
     if args.json:
         print(to_json_text(summary), end="")
     else:

@@ -46,6 +46,8 @@ def test_calibration_file_and_flags(tmp_path, capsys):
     (["--goal-rotation-deg", "0,0"], "--goal-rotation-deg"),
     (["--gain", "-1"], "gain"),
     (["--calibration", "/nonexistent/cal.json"], "cannot read calibration"),
+    (["--seed", "-1"], "seed"),
+    (["--duration", "0"], "duration"),
 ])
 def test_user_errors_give_one_line_and_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "run"
@@ -53,6 +55,15 @@ def test_user_errors_give_one_line_and_exit_2(tmp_path, capsys, args, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and err[0].startswith("legvision simulate: error:")
     assert not out.exists()
+
+
+def test_output_folder_must_be_writable(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    for out in (blocker, blocker / "sub"):
+        assert main(["simulate", "--duration", "0.1", "--no-html", "--out", str(out)]) == 2
+        assert "--out" in capsys.readouterr().err
+    assert blocker.read_text() == "not a folder"
 
 
 def test_singular_goal_from_a_config_file(tmp_path, capsys):
