@@ -12,8 +12,8 @@ delicate part; this module measures the edges in rendered pixels instead. For ea
 4. fit the line robustly (Tukey-weighted total least squares), orient it outwards as
    models.lines.cylinder_edges (h^e . P = -R on the axis) and convert it to h^e in C.
 
-A leg is valid only when both edges have enough support and the fitted lines stay close to the
-prediction; otherwise it is reported invalid (zeros), never guessed, and its last good estimate is
+A leg is valid only when both edges have enough support, the fitted lines stay close to the
+prediction and enclose the predicted axis; otherwise it is reported invalid (zeros), never guessed, and its last good estimate is
 kept to re-acquire it. The label image is never used here (tests use it to score the tracker).
 """
 from __future__ import annotations
@@ -202,6 +202,7 @@ class LegEdgeTrackerCore:
         return ends, polys
 
     def track(self, rgb: np.ndarray) -> TrackResult:
+        """Measure the edges in one RGB(A) frame and update the tracker memory."""
         s = self.settings
         rgb = np.asarray(rgb)
         code = cv2.COLOR_RGBA2GRAY if rgb.shape[-1] == 4 else cv2.COLOR_RGB2GRAY
@@ -211,7 +212,6 @@ class LegEdgeTrackerCore:
         pred = self.predicted_edges()
         ends, _ = self._leg_segments(pred, s.observed_length)
         _, polys = self._leg_segments(pred, self.geometry.stroke_max)  # occluders: the whole leg
-        height, width = gray.shape
         edges = np.zeros((6, 2, 3))
         valid = np.zeros(6, bool)
         unc = np.zeros((6, 2))
@@ -232,7 +232,9 @@ class LegEdgeTrackerCore:
                 fitted.append(l_fit)
                 support[i, side] = n_in
                 unc[i, side] = sigma
-            if not ok:
+            # A consistent pair: the predicted axis (mid-segment) lies inside both fitted edges.
+            centre = [*(0.5 * (ends[i, 0] + ends[i, 1])), 1.0]
+            if not ok or fitted[0] @ centre >= 0 or fitted[1] @ centre >= 0:
                 continue
             h1 = self.camera.line_from_pixels(fitted[0])
             h2 = self.camera.line_from_pixels(fitted[1])
