@@ -1,6 +1,6 @@
 """Section VI of the 2006 paper end to end, with the paper's numbers beside ours.
 
-B: noise-free control validation (Fig. 7, 8). C: calibration validation (64 extremal
+B: noise-free control validation (Fig. 7, 8, 9). C: calibration validation (64 extremal
 configurations, 100 repetitions, 0.05 deg; eq. 39 and the refined bundle adjustment, with their
 CRLBs). D: realistic simulation: calibrate (eq. 39), then servo with the calibrated ^cA_i at 0.01,
 0.05 and 0.1 deg; the largest component error of the calibration and the median and maximum
@@ -103,7 +103,7 @@ def calibration_error_figure(campaigns: dict, path: Path):
 def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), progress: bool = True) -> dict:
     """Run Sections VI-B, C, D and Fig. 10; write report.md, reproduce.json and the figures."""
     from diagrams.closed_loop import simulate_closed_loop
-    from diagrams.figures import joint_velocity_figure, leg_error_figure
+    from diagrams.figures import joint_velocity_figure, leg_error_figure, trajectory_figure
 
     out = Path(out_dir)
     t0 = time.perf_counter()
@@ -114,6 +114,7 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
     b_run = simulate_closed_loop(cfg, noise_deg=0.0, duration=duration, seed=seed)
     save_figure_atomic(leg_error_figure(b_run), out / "fig7_leg_errors.png")
     save_figure_atomic(joint_velocity_figure(b_run), out / "fig8_joint_velocities.png")
+    save_figure_atomic(trajectory_figure(b_run, cfg), out / "fig9_trajectories.png")
     b = {k: b_run.summary[k] for k in ("final_position_error_mm", "final_orientation_error_deg", "fitted_decay_rate",
                                         "expected_decay_rate", "decay_rate_ratio", "max_leg_speed_m_s",
                                         "constraint_violation_max_m", "stroke_ok", "wall_time_s")}
@@ -198,7 +199,7 @@ def report_markdown(cfg, data, campaigns, d) -> str:
         f"orientation {_f(b['final_orientation_error_deg'], 5)} deg |",
         f"| smooth joint velocities (Fig. 8) | yes | max {_f(b['max_leg_speed_m_s'], 3)} m/s, see fig8_joint_velocities.png |",
         "",
-        "![Fig. 7](fig7_leg_errors.png) ![Fig. 8](fig8_joint_velocities.png)",
+        "![Fig. 7](fig7_leg_errors.png) ![Fig. 8](fig8_joint_velocities.png) ![Fig. 9](fig9_trajectories.png)",
         "",
         "## C. Calibration validation (64 extremal configurations, 0.05 deg)",
         "",

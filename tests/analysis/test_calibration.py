@@ -110,32 +110,37 @@ def test_bundle_jacobian_matches_a_first_order_step(problem, cfg):
 
 
 def _monte_carlo(problem, cfg, method, deg, reps):
+    """Errors (reps, 6, 3) and reported covariances (reps, 6, 3, 3) of `reps` estimates."""
     amp = np.deg2rad(deg)
-    err = []
+    err, cov = [], []
     for r in range(reps):
         edges = cal.kinematic_edges(problem, amp, np.random.default_rng([11, r]))
         est = cal.estimate(method, edges, problem.q, cfg.geometry.leg_radius, amp)
         err.append(est.p_CA - problem.p_CA_true)
-    return np.array(err)
+        cov.append(est.p_CA_cov)
+    return np.array(err), np.array(cov)
 
 
 def test_linear_rms_error_is_near_its_crlb_and_below_paper_order(problem, cfg):
-    err = _monte_carlo(problem, cfg, "linear", 0.05, 40)
+    err, cov = _monte_carlo(problem, cfg, "linear", 0.05, 40)
     rms = np.sqrt(np.mean(np.sum(err**2, axis=-1)))
-    bound = cal.rms_point_error_bound(cal.crlb_linear(problem, np.deg2rad(0.05)))
-    assert 0.8 * bound < rms < 1.2 * bound
+    bound = cal.crlb_linear(problem, np.deg2rad(0.05))
+    assert 0.8 * cal.rms_point_error_bound(bound) < rms < 1.2 * cal.rms_point_error_bound(bound)
     assert np.median(np.linalg.norm(err, axis=-1)) < 1.5e-3
+    # the per-point uncertainty it reports (from its residuals alone) is the bound's
+    np.testing.assert_allclose(np.trace(cov.mean(axis=0), axis1=1, axis2=2), np.trace(bound, axis1=1, axis2=2), rtol=0.1)
 
 
 def test_refined_beats_linear_and_is_near_its_crlb(problem, cfg):
-    err_r = _monte_carlo(problem, cfg, "refined", 0.1, 6)
-    err_l = _monte_carlo(problem, cfg, "linear", 0.1, 6)
+    err_r, cov_r = _monte_carlo(problem, cfg, "refined", 0.1, 6)
+    err_l, _ = _monte_carlo(problem, cfg, "linear", 0.1, 6)
     med_r = np.median(np.linalg.norm(err_r, axis=-1))
     med_l = np.median(np.linalg.norm(err_l, axis=-1))
     assert med_r < 0.5 * med_l
     rms = np.sqrt(np.mean(np.sum(err_r**2, axis=-1)))
-    bound = cal.rms_point_error_bound(cal.crlb_refined(problem, np.deg2rad(0.1)))
-    assert 0.75 * bound < rms < 1.3 * bound
+    bound = cal.crlb_refined(problem, np.deg2rad(0.1))
+    assert 0.75 * cal.rms_point_error_bound(bound) < rms < 1.3 * cal.rms_point_error_bound(bound)
+    np.testing.assert_allclose(np.trace(cov_r.mean(axis=0), axis1=1, axis2=2), np.trace(bound, axis1=1, axis2=2), rtol=0.15)
 
 
 def test_crlb_scales_with_the_noise_amplitude(problem):

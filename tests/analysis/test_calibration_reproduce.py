@@ -32,7 +32,7 @@ def test_quick_reproduce_writes_report_json_and_figures(tmp_path, capsys):
     assert lin["configurations_used"] == 64 and lin["median_point_error_mm"] < 1.5
     assert ref["median_point_error_mm"] < 0.5 * lin["median_point_error_mm"]
     assert set(data["D"]) == {"0.01deg", "0.05deg", "0.1deg"}
-    for png in ("fig7_leg_errors.png", "fig8_joint_velocities.png", "fig10_robustness_to_noise.png", "calibration_errors.png"):
+    for png in ("fig7_leg_errors.png", "fig8_joint_velocities.png", "fig9_trajectories.png", "fig10_robustness_to_noise.png", "calibration_errors.png"):
         assert (tmp_path / png).read_bytes()[:4] == b"\x89PNG"
     report = (tmp_path / "report.md").read_text()
     for paper_value in (PAPER["D_tail_max_mm"][0.05], PAPER["D_calibration_max_component_error_mm"][0.05]):
