@@ -122,50 +122,37 @@ def fitted_log_slope(times: np.ndarray, values: np.ndarray) -> float | None:
     return float(np.polyfit(times[keep], np.log(values[keep]), 1)[0])
 
 
-def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=None, use_joint_sensors=None,
-                         seed=None, p_CA_estimate=None, camera="geometric", meshcat=None,
-                         goal: Pose | None = None, record_html: bool = False, progress: bool = False,
-                         realtime_rate: float | None = None) -> ClosedLoopResult:
-    """Run the leg-direction servo (eq. 32) on the multibody hexapod; None = take it from cfg.
+@dataclass
+class ClosedLoopDiagram:
+    """The built diagram and the handles the run needs (`build_closed_loop`)."""
 
-    Args beyond docs/interfaces.md: goal (default cfg.goal_pose of the home pose), record_html
-    (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr),
-    realtime_rate (pace the simulation, e.g. 1.0 to watch it live in Meshcat).
-    """
-    from pydrake.systems.analysis import Simulator
+    diagram: object
+    hexapod: object  # diagrams.plant.ActuatedHexapod
+    desired: object  # DesiredLegDirections
+    rate_hz: float  # camera = controller rate
+    logged: dict  # name -> OutputPort, every signal sampled by `run_and_log`
+    visualizer: object = None  # MeshcatVisualizer or None
+
+
+def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joint_sensors: bool, noise_deg: float,
+                      seed: int, camera: str = "geometric", meshcat=None, start: Pose | None = None) -> ClosedLoopDiagram:
+    """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired."""
     from pydrake.systems.framework import DiagramBuilder
 
     from diagrams.plant import add_actuated_hexapod
     from systems.desired_leg_directions import DesiredLegDirections
     from systems.leg_camera import LegCamera
     from systems.leg_direction_estimator import LegDirectionEstimator
-    from systems.leg_servo_controller import GainSchedule, LegServoController
+    from systems.leg_servo_controller import LegServoController
 
-    ctrl_cfg = cfg.raw["controller"]
-    noise_deg = cfg.noise_deg if noise_deg is None else float(noise_deg)
-    duration = float(cfg.raw["scenario"]["duration"] if duration is None else duration)
-    gain = float(ctrl_cfg["gain"] if gain is None else gain)
-    legs = resolve_legs(cfg, legs)
-    use_joint_sensors = bool(ctrl_cfg["use_joint_sensors"] if use_joint_sensors is None else use_joint_sensors)
-    seed = cfg.seed if seed is None else int(seed)
-    check_run_parameters(duration, gain, noise_deg, seed, camera)
     g = cfg.geometry
-    true_p_CA = cfg.camera.X_CW.apply(g.p_WA)
-    p_CA = true_p_CA if p_CA_estimate is None else np.asarray(p_CA_estimate, dtype=float).reshape(6, 3)
-    start, default_goal = scenario_poses(cfg)
-    goal = default_goal if goal is None else goal
-    rcond = check_scenario(cfg, start, goal, legs, p_CA)
-    schedule = GainSchedule(gain, bool(ctrl_cfg["adaptive"]), float(ctrl_cfg["gain_zero"]),
-                            float(ctrl_cfg["gain_inf"]), float(ctrl_cfg["slope_zero"]))
-
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg)
     if camera == "geometric":
         rate = float(cfg.raw["camera"]["rate_hz"])
         cam = builder.AddNamedSystem("leg_camera", LegCamera(g, cfg.camera, noise_deg, rate, seed, hexapod.platform_body_index))
         builder.Connect(hexapod.body_poses_output, cam.GetInputPort("body_poses"))
-        edges_out, visibility_out = cam.GetOutputPort("leg_edges"), cam.GetOutputPort("leg_visibility")
-        extra_camera_outputs = {"leg_edges_pixels": cam.GetOutputPort("leg_edges_pixels")}
+        camera_outputs = {name: cam.GetOutputPort(name) for name in ("leg_edges", "leg_visibility", "leg_edges_pixels")}
     else:
         try:
             from diagrams.rendered_camera import add_rendered_leg_camera
@@ -173,16 +160,15 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
             raise ConfigError(f"--camera rendered needs diagrams/rendered_camera.py, which cannot be imported ({exc})") from None
         rate = float(cfg.raw["camera"]["rendered_rate_hz"])
         rendered = add_rendered_leg_camera(builder, hexapod, cfg, rate_hz=rate, start_pose=start)
-        edges_out, visibility_out = rendered.leg_edges_output, rendered.leg_visibility_output
-        extra_camera_outputs = {}
+        camera_outputs = {"leg_edges": rendered.leg_edges_output, "leg_visibility": rendered.leg_visibility_output}
     estimator = builder.AddNamedSystem("leg_direction_estimator", LegDirectionEstimator(g, cfg.camera))
     desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
     controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
         p_CA, g, schedule, legs, use_joint_sensors, rate_hz=rate, latency_s=CONTROLLER_LATENCY_S))
-    builder.Connect(edges_out, estimator.GetInputPort("leg_edges"))
-    builder.Connect(visibility_out, estimator.GetInputPort("leg_visibility"))
-    builder.Connect(estimator.GetOutputPort("leg_directions"), controller.GetInputPort("leg_directions"))
-    builder.Connect(estimator.GetOutputPort("leg_validity"), controller.GetInputPort("leg_validity"))
+    for name in ("leg_edges", "leg_visibility"):
+        builder.Connect(camera_outputs[name], estimator.GetInputPort(name))
+    for name in ("leg_directions", "leg_validity"):
+        builder.Connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
     builder.Connect(desired.GetOutputPort("desired_leg_directions"), controller.GetInputPort("desired_leg_directions"))
     if use_joint_sensors:
         builder.Connect(hexapod.leg_lengths_output, controller.GetInputPort("leg_lengths"))
@@ -193,43 +179,62 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
 
         visualizer = MeshcatVisualizer.AddToBuilder(builder, hexapod.scene_graph, meshcat,
                                                     MeshcatVisualizerParams(publish_period=1.0 / 30.0))
-    diagram = builder.Build()
+    logged = {**camera_outputs,
+              **{name: estimator.GetOutputPort(name) for name in ("leg_directions", "leg_validity")},
+              **{name: controller.GetOutputPort(name) for name in
+                 ("leg_velocity_command", "servo_error", "camera_twist", "servo_status")},
+              "leg_lengths": hexapod.leg_lengths_output}
+    return ClosedLoopDiagram(builder.Build(), hexapod, desired, rate, logged, visualizer)
 
-    simulator = Simulator(diagram)
+
+@dataclass
+class ClosedLoopRun:
+    """What `run_and_log` recorded: one row per camera sample, and the timings."""
+
+    times: np.ndarray
+    signals: dict  # name -> (n, size), plus constraint_violation and actuation_tracking_error (n,)
+    platform_poses: list
+    wall_time_s: float  # inside Simulator.AdvanceTo
+    cpu_time_s: float  # the same, process CPU time
+    wall_time_with_logging_s: float
+    meshcat_html: str | None
+
+
+def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress: bool = False,
+                realtime_rate: float | None = None, meshcat=None, record_html: bool = False) -> ClosedLoopRun:
+    """Simulate from `start` for `duration` s, sampling every logged port once per camera period."""
+    from pydrake.systems.analysis import Simulator
+
+    hexapod = loop.hexapod
+    simulator = Simulator(loop.diagram)
     if realtime_rate is not None:
         simulator.set_target_realtime_rate(float(realtime_rate))
     context = simulator.get_mutable_context()
     hexapod.set_initial_pose(context, start)
-    logged = {"leg_edges": edges_out, "leg_visibility": visibility_out, **extra_camera_outputs,
-              "leg_directions": estimator.GetOutputPort("leg_directions"),
-              "leg_validity": estimator.GetOutputPort("leg_validity"),
-              **{name: controller.GetOutputPort(name) for name in
-                 ("leg_velocity_command", "servo_error", "camera_twist", "servo_status")},
-              "leg_lengths": hexapod.leg_lengths_output}
-    port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in logged.items()}
+    port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in loop.logged.items()}
     actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
-    period = 1.0 / rate
+    period = 1.0 / loop.rate_hz
     n = int(np.floor(duration / period + 1e-9)) + 1
-    rows = {name: np.empty((n, port.size())) for name, port in logged.items()}
-    times, poses = np.empty(n), []
-    violation, tracking = np.empty(n), np.empty(n)
-    if visualizer is not None and record_html:
-        visualizer.StartRecording()
+    rows = {name: np.empty((n, port.size())) for name, port in loop.logged.items()}
+    rows["constraint_violation"], rows["actuation_tracking_error"] = np.empty(n), np.empty(n)
+    times, poses = period * np.arange(n), []
+    recording = loop.visualizer is not None and record_html
+    if recording:
+        loop.visualizer.StartRecording()
     loop_start = time.perf_counter()
     simulator.Initialize()
     wall, cpu = 0.0, 0.0
     for k in range(n):
         start_wall, start_cpu = time.perf_counter(), time.process_time()
         # Read just after the controller's update of sample k (it happens CONTROLLER_LATENCY_S after).
-        simulator.AdvanceTo(k * period + 2 * CONTROLLER_LATENCY_S)
+        simulator.AdvanceTo(times[k] + 2 * CONTROLLER_LATENCY_S)
         wall += time.perf_counter() - start_wall
         cpu += time.process_time() - start_cpu
-        times[k] = k * period
-        for name, port in logged.items():
+        for name, port in loop.logged.items():
             rows[name][k] = port.Eval(port_contexts[name])
         poses.append(hexapod.platform_pose(context))
-        violation[k] = hexapod.constraint_violation(context)
-        tracking[k] = np.max(np.abs(hexapod.actuation.target(actuation_context) - rows["leg_lengths"][k]))
+        rows["constraint_violation"][k] = hexapod.constraint_violation(context)
+        rows["actuation_tracking_error"][k] = np.max(np.abs(hexapod.actuation.target(actuation_context) - rows["leg_lengths"][k]))
         if progress and (k % max(1, n // 10) == 0 or k == n - 1):
             sys.stderr.write(f"\rsimulate: t = {times[k]:6.2f} / {duration:g} s")
             sys.stderr.flush()
@@ -237,27 +242,58 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
         sys.stderr.write("\n")
     total_wall = time.perf_counter() - loop_start
     html = None
-    if visualizer is not None and record_html:
-        visualizer.StopRecording()
-        visualizer.PublishRecording()
+    if recording:
+        loop.visualizer.StopRecording()
+        loop.visualizer.PublishRecording()
         html = meshcat.StaticHtml()
+    return ClosedLoopRun(times, rows, poses, wall, cpu, total_wall, html)
 
-    E = rows["servo_error"].reshape(n, 6, 3)
-    leg_error_sq = np.sum(E**2, axis=2)
-    E_sq = leg_error_sq.sum(axis=1)
-    result = ClosedLoopResult(times, leg_error_sq, E_sq, rows["leg_lengths"], rows["leg_velocity_command"], poses,
-                              {}, rows, goal, start, desired.u_desired_C, html)
-    result.signals["constraint_violation"] = violation
-    result.signals["actuation_tracking_error"] = tracking
+
+def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=None, use_joint_sensors=None,
+                         seed=None, p_CA_estimate=None, camera="geometric", meshcat=None,
+                         goal: Pose | None = None, record_html: bool = False, progress: bool = False,
+                         realtime_rate: float | None = None) -> ClosedLoopResult:
+    """Run the leg-direction servo (eq. 32) on the multibody hexapod; None = take it from cfg.
+
+    Args beyond docs/interfaces.md: goal (default cfg.goal_pose of the home pose), record_html
+    (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr),
+    realtime_rate (pace the simulation, e.g. 1.0 to watch it live in Meshcat).
+    """
+    from systems.leg_servo_controller import GainSchedule
+
+    ctrl_cfg = cfg.raw["controller"]
+    noise_deg = cfg.noise_deg if noise_deg is None else float(noise_deg)
+    duration = float(cfg.raw["scenario"]["duration"] if duration is None else duration)
+    gain = float(ctrl_cfg["gain"] if gain is None else gain)
+    legs = resolve_legs(cfg, legs)
+    use_joint_sensors = bool(ctrl_cfg["use_joint_sensors"] if use_joint_sensors is None else use_joint_sensors)
+    seed = cfg.seed if seed is None else int(seed)
+    check_run_parameters(duration, gain, noise_deg, seed, camera)
+    true_p_CA = cfg.camera.X_CW.apply(cfg.geometry.p_WA)
+    p_CA = true_p_CA if p_CA_estimate is None else np.asarray(p_CA_estimate, dtype=float).reshape(6, 3)
+    start, default_goal = scenario_poses(cfg)
+    goal = default_goal if goal is None else goal
+    rcond = check_scenario(cfg, start, goal, legs, p_CA)
+    schedule = GainSchedule(gain, bool(ctrl_cfg["adaptive"]), float(ctrl_cfg["gain_zero"]),
+                            float(ctrl_cfg["gain_inf"]), float(ctrl_cfg["slope_zero"]))
+
+    loop = build_closed_loop(cfg, goal, p_CA, schedule, legs, use_joint_sensors, noise_deg, seed, camera, meshcat, start)
+    run = run_and_log(loop, start, duration, progress, realtime_rate, meshcat, record_html)
+    n = len(run.times)
+    leg_error_sq = np.sum(run.signals["servo_error"].reshape(n, 6, 3) ** 2, axis=2)
+    result = ClosedLoopResult(run.times, leg_error_sq, leg_error_sq.sum(axis=1), run.signals["leg_lengths"],
+                              run.signals["leg_velocity_command"], run.platform_poses, {}, run.signals, goal, start,
+                              loop.desired.u_desired_C, run.meshcat_html)
+    simulated = duration + 2 * CONTROLLER_LATENCY_S
     result.summary = summarize(cfg, result, dict(
         gain=gain, adaptive_gain=schedule.adaptive, noise_deg=noise_deg, duration_s=duration, legs=list(legs),
-        use_joint_sensors=use_joint_sensors, seed=seed, camera=camera, camera_rate_hz=rate,
+        use_joint_sensors=use_joint_sensors, seed=seed, camera=camera, camera_rate_hz=loop.rate_hz,
         calibrated_p_CA=p_CA_estimate is not None,
         p_CA_estimate_error_max_mm=float(1e3 * np.max(np.linalg.norm(p_CA - true_p_CA, axis=1))),
         goal_rcond=rcond, time_step_s=float(cfg.raw["simulation"]["time_step"]),
-        wall_time_s=wall, real_time_factor=(duration + 2 * CONTROLLER_LATENCY_S) / wall,
-        wall_time_with_logging_s=total_wall, cpu_time_s=cpu,
-        cpu_real_time_factor=(duration + 2 * CONTROLLER_LATENCY_S) / max(cpu, 1e-9),
+        wall_time_s=run.wall_time_s, real_time_factor=simulated / run.wall_time_s,
+        wall_time_with_logging_s=run.wall_time_with_logging_s, cpu_time_s=run.cpu_time_s,
+        cpu_real_time_factor=simulated / max(run.cpu_time_s, 1e-9),
     ))
     return result
 
