@@ -100,6 +100,15 @@ def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> floa
     return rcond
 
 
+def transient_log_slope(times: np.ndarray, values: np.ndarray, margin: float = 10.0) -> float | None:
+    """Slope of log(values) before they reach their floor (the median of the last quarter): with noise,
+    E^T E decays at -2 lambda until the measurement noise floor, then stays there."""
+    floor = float(np.median(values[-max(1, len(values) // 4):]))
+    below = np.nonzero(values < margin * floor)[0]
+    end = int(below[0]) if below.size else len(values)
+    return fitted_log_slope(times[:end], values[:end])
+
+
 def check_run_parameters(duration: float, gain: float, noise_deg: float, seed: int, camera: str = "geometric") -> None:
     """Raise ConfigError for a non-positive duration or gain, a negative noise or seed, an unknown camera."""
     if not (np.isfinite(duration) and duration > 0):
@@ -312,6 +321,7 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
         "final_orientation_error_deg": float(np.rad2deg(rotation_angle_between(final.R, goal.R))),
         "final_error_norm_sq": float(result.E_sq[-1]),
         "fitted_decay_rate": slope,
+        "fitted_decay_rate_before_floor": transient_log_slope(result.times, result.E_sq),
         "expected_decay_rate": expected,
         "decay_rate_ratio": None if slope is None or expected is None else slope / expected,
         "leg_decay_rates": [fitted_log_slope(result.times, result.leg_error_sq[:, i]) if i in servoed else None

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from diagrams.closed_loop import check_scenario, fitted_log_slope, scenario_poses, simulate_closed_loop
+from diagrams.closed_loop import (check_scenario, fitted_log_slope, scenario_poses, simulate_closed_loop,
+                                  transient_log_slope)
 from models.config import load_config, merge_and_validate
 from models.errors import ConfigError, KinematicsError
 
@@ -69,6 +70,10 @@ def test_fitted_log_slope_recovers_a_known_rate():
     t = np.linspace(0, 3, 50)
     assert fitted_log_slope(t, 4.0 * np.exp(-1.7 * t)) == pytest.approx(-1.7)
     assert fitted_log_slope(t, np.zeros_like(t)) is None
+    t = np.linspace(0, 10, 500)
+    with_floor = np.exp(-2.0 * t) + 1e-4  # a decay that meets a noise floor after ~4.6 s
+    assert transient_log_slope(t, with_floor) == pytest.approx(-2.0, rel=0.05)
+    assert fitted_log_slope(t, with_floor) > -1.5
 
 
 def test_bad_scenarios_raise_a_clear_error(cfg):
