@@ -53,7 +53,7 @@ def add_arguments(p):
                    help="geometric: exact edges + noise model; rendered: VTK images + edge tracker (slow)")
     p.add_argument("--goal-translation", metavar="X,Y,Z", help="goal offset in the start platform frame, m (default: config, 0,0,0.1)")
     p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0)")
-    p.add_argument("--out", metavar="DIR", default="simulate_out", help="output folder (default: %(default)s)")
+    p.add_argument("--out", metavar="DIR", default="results/simulate", help="output folder (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
     p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")

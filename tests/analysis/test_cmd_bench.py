@@ -1,0 +1,20 @@
+"""`legvision bench` runs and reports its numbers (no timing is asserted: speed belongs in the report)."""
+import json
+
+from diagrams.cli import main
+
+
+def test_bench_reports_real_time_factors_and_step_times(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--duration", "0.2", "--steps", "5", "--json", "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads(out.read_text())
+    for key in ("closed_loop_real_time_factor", "bare_plant_real_time_factor", "camera_sample_ms",
+                "direction_estimate_ms", "servo_update_ms", "control_step_ms"):
+        assert printed[key] > 0
+    assert printed["control_step_ms"] >= printed["servo_update_ms"]
+
+
+def test_bench_rejects_bad_values(capsys):
+    assert main(["bench", "--repeat", "0"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
