@@ -24,7 +24,8 @@ from models.vision_kinematics import interaction_matrices_M, interaction_matrice
 
 # N^T at the goal is called singular below this ratio of its extreme singular values.
 SINGULAR_RCOND = 1e-6
-# The controller updates this long after each camera sample (it uses the sample of the same tick).
+# The controller updates this long after each camera sample (it uses the sample of the same tick);
+# at most a quarter of the camera period.
 CONTROLLER_LATENCY_S = 1e-3
 # E^T E samples below this are at the floating-point floor and left out of the decay fit.
 FIT_FLOOR = 1e-24
@@ -139,6 +140,7 @@ class ClosedLoopDiagram:
     hexapod: object  # diagrams.plant.ActuatedHexapod
     desired: object  # DesiredLegDirections
     rate_hz: float  # camera = controller rate
+    latency_s: float  # controller update delay after each camera sample
     logged: dict  # name -> OutputPort, every signal sampled by `run_and_log`
     visualizer: object = None  # MeshcatVisualizer or None
 
@@ -172,8 +174,9 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joi
         camera_outputs = {"leg_edges": rendered.leg_edges_output, "leg_visibility": rendered.leg_visibility_output}
     estimator = builder.AddNamedSystem("leg_direction_estimator", LegDirectionEstimator(g, cfg.camera))
     desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
+    latency = min(CONTROLLER_LATENCY_S, 0.25 / rate)
     controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
-        p_CA, g, schedule, legs, use_joint_sensors, rate_hz=rate, latency_s=CONTROLLER_LATENCY_S))
+        p_CA, g, schedule, legs, use_joint_sensors, rate_hz=rate, latency_s=latency))
     for name in ("leg_edges", "leg_visibility"):
         builder.Connect(camera_outputs[name], estimator.GetInputPort(name))
     for name in ("leg_directions", "leg_validity"):
@@ -193,7 +196,7 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joi
               **{name: controller.GetOutputPort(name) for name in
                  ("leg_velocity_command", "servo_error", "camera_twist", "servo_status")},
               "leg_lengths": hexapod.leg_lengths_output}
-    return ClosedLoopDiagram(builder.Build(), hexapod, desired, rate, logged, visualizer)
+    return ClosedLoopDiagram(builder.Build(), hexapod, desired, rate, latency, logged, visualizer)
 
 
 @dataclass
@@ -235,8 +238,8 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
     wall, cpu = 0.0, 0.0
     for k in range(n):
         start_wall, start_cpu = time.perf_counter(), time.process_time()
-        # Read just after the controller's update of sample k (it happens CONTROLLER_LATENCY_S after).
-        simulator.AdvanceTo(times[k] + 2 * CONTROLLER_LATENCY_S)
+        # Read just after the controller's update of sample k (it happens loop.latency_s after).
+        simulator.AdvanceTo(times[k] + 2 * loop.latency_s)
         wall += time.perf_counter() - start_wall
         cpu += time.process_time() - start_cpu
         for name, port in loop.logged.items():
@@ -293,7 +296,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
     result = ClosedLoopResult(run.times, leg_error_sq, leg_error_sq.sum(axis=1), run.signals["leg_lengths"],
                               run.signals["leg_velocity_command"], run.platform_poses, {}, run.signals, goal, start,
                               loop.desired.u_desired_C, run.meshcat_html)
-    simulated = duration + 2 * CONTROLLER_LATENCY_S
+    simulated = duration + 2 * loop.latency_s
     result.summary = summarize(cfg, result, dict(
         gain=gain, adaptive_gain=schedule.adaptive, noise_deg=noise_deg, duration_s=duration, legs=list(legs),
         use_joint_sensors=use_joint_sensors, seed=seed, camera=camera, camera_rate_hz=loop.rate_hz,

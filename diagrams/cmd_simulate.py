@@ -51,6 +51,7 @@ def add_arguments(p):
     p.add_argument("--calibration", metavar="FILE", help="servo with the ^cA_i of this calibration file (legvision calibrate) instead of the true ones")
     p.add_argument("--camera", choices=("geometric", "rendered"), default="geometric",
                    help="geometric: exact edges + noise model; rendered: VTK images + edge tracker (slow)")
+    p.add_argument("--camera-rate", type=float, metavar="HZ", help="camera (and controller) rate (default: config camera.rate_hz = 50, or rendered_rate_hz = 15 with --camera rendered)")
     p.add_argument("--goal-translation", metavar="X,Y,Z", help="goal offset in the start platform frame, m (default: config, 0,0,0.1)")
     p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0)")
     p.add_argument("--out", metavar="DIR", default="results/simulate", help="output folder (default: %(default)s)")
@@ -75,7 +76,7 @@ def check_output_folder(out) -> None:
 
 
 def config_with_overrides(cfg, args):
-    """The configuration with the command-line goal and adaptive-gain overrides applied (re-validated)."""
+    """The configuration with the command-line goal, gain-schedule and camera-rate overrides applied (re-validated)."""
     import copy
 
     from models.config import merge_and_validate
@@ -87,6 +88,8 @@ def config_with_overrides(cfg, args):
         raw["scenario"]["goal_rotation_deg"] = _floats(args.goal_rotation_deg, 3, "--goal-rotation-deg")
     if args.adaptive:
         raw["controller"]["adaptive"] = True
+    if args.camera_rate is not None:
+        raw["camera"]["rendered_rate_hz" if args.camera == "rendered" else "rate_hz"] = args.camera_rate
     return merge_and_validate(raw, cfg.source)
 
 

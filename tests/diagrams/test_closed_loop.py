@@ -97,3 +97,12 @@ def test_rendered_camera_feeds_the_same_loop(cfg):
     assert r.summary["camera_rate_hz"] == cfg.raw["camera"]["rendered_rate_hz"]
     assert r.summary["min_valid_legs"] >= 3 and r.summary["safe_stop_samples"] == 0
     assert r.E_sq[-1] < r.E_sq[0]
+
+
+def test_sampled_decay_rate_matches_the_discrete_time_prediction():
+    """The command is held for T = 1/rate: e_(k+1) = (1 - lambda T) e_k, so log E^T E falls by
+    2 ln(1 - lambda T) per sample; at 10 Hz and lambda = 1 that is -2.107/s instead of -2."""
+    cfg10 = merge_and_validate({"camera": {"rate_hz": 10.0}})
+    r = simulate_closed_loop(cfg10, duration=3.0)
+    T = 0.1
+    assert r.summary["fitted_decay_rate"] == pytest.approx(2 * np.log(1 - T) / T, rel=0.01)

@@ -31,11 +31,12 @@ def test_calibration_file_and_flags(tmp_path, capsys):
     calibration = save_calibration(tmp_path / "cal.json", p_CA, "test", 0.0, 0, 64)
     out = tmp_path / "run"
     args = ["simulate", "--duration", "0.3", "--calibration", str(calibration), "--legs", "1,3,5",
-            "--no-joint-sensors", "--noise-deg", "0.02", "--seed", "3", "--no-html", "--out", str(out)]
+            "--no-joint-sensors", "--noise-deg", "0.02", "--seed", "3", "--camera-rate", "25", "--no-html", "--out", str(out)]
     assert main(args) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["calibrated_p_CA"] and s["p_CA_estimate_error_max_mm"] == pytest.approx(1.0)
     assert s["legs"] == [1, 3, 5] and s["use_joint_sensors"] is False and s["seed"] == 3 and s["noise_deg"] == 0.02
+    assert s["camera_rate_hz"] == 25.0 and s["samples"] == 8  # 0.3 s at 25 Hz: t = 0, 0.04, ..., 0.28
     assert not (out / "meshcat_recording.html").exists()
 
 
@@ -48,6 +49,7 @@ def test_calibration_file_and_flags(tmp_path, capsys):
     (["--calibration", "/nonexistent/cal.json"], "cannot read calibration"),
     (["--seed", "-1"], "seed"),
     (["--duration", "0"], "duration"),
+    (["--camera-rate", "0"], "rate_hz"),
 ])
 def test_user_errors_give_one_line_and_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "run"
