@@ -105,4 +105,7 @@ def test_sampled_decay_rate_matches_the_discrete_time_prediction():
     cfg10 = merge_and_validate({"camera": {"rate_hz": 10.0}})
     r = simulate_closed_loop(cfg10, duration=3.0)
     T = 0.1
-    assert r.summary["fitted_decay_rate"] == pytest.approx(2 * np.log(1 - T) / T, rel=0.01)
+    late = r.times >= 1.5  # near the goal, where eq. (29) is linear in the twist
+    slope = np.polyfit(r.times[late], np.log(r.E_sq[late]), 1)[0]
+    assert slope == pytest.approx(2 * np.log(1 - T) / T, rel=0.01)
+    assert abs(slope + 2.0) > 0.08  # distinguishable from the continuous-time -2 lambda
