@@ -65,6 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     except LegvisionError as exc:
         sys.stderr.write(f"legvision {args.command}: error: {exc}\n")
         return 2
+    except OSError as exc:  # unwritable --out, a file where a folder is expected, disk full, ...
+        where = f": {exc.filename}" if exc.filename else ""
+        sys.stderr.write(f"legvision {args.command}: error: {exc.strerror or exc}{where}\n")
+        return 2
     except KeyboardInterrupt:
         sys.stderr.write(f"legvision {args.command}: interrupted; results written so far are kept\n")
         return 130
