@@ -11,7 +11,12 @@ DESCRIPTION = (
     "bundle adjustment with the encoder lengths and the rigid platform. With --reps N, a Monte Carlo "
     "campaign: each repetition is written to DIR/reps/ as it finishes, and a rerun with the same settings "
     "and --out resumes. Writes DIR/summary.json, DIR/calibration.json (the first repetition's estimate, "
-    "for 'legvision simulate --calibration FILE') and prints a summary (--json: the JSON)."
+    "for 'legvision simulate --calibration FILE') and prints a summary (--json: the JSON). "
+    "With --camera rendered the edges are measured in Drake (VTK) images by the OpenCV leg-edge tracker "
+    "instead: images and tracker are deterministic, so there is ONE repetition (DIR/reps/rep_000000.json); "
+    "--reps N then sets the repetitions of the geometric camera run beside it at the matched noise "
+    "amplitude (--noise-deg, default 0.03 deg, measured by 'legvision image-noise'), and DIR also gets "
+    "annotated frames (calibration_frame_*.png) and calibration_configurations.gif."
 )
 
 
@@ -19,8 +24,14 @@ def add_arguments(p):
     p.add_argument("--method", default="linear", choices=["linear", "refined"],
                    help="estimator: linear eq. (39), or the refined bundle adjustment (default: linear)")
     p.add_argument("--noise-deg", type=float, default=None, metavar="DEG",
-                   help="maximal edge rotation of the noise model, degrees (default: noise.amplitude_deg of the configuration)")
-    p.add_argument("--reps", type=int, default=1, metavar="N", help="Monte Carlo repetitions (default: 1)")
+                   help="maximal edge rotation of the noise model, degrees (default: noise.amplitude_deg of the "
+                        "configuration; with --camera rendered: the assumed image noise, default 0.03)")
+    p.add_argument("--camera", choices=("geometric", "rendered"), default="geometric",
+                   help="geometric: exact edges + the Section VI-A noise; rendered: VTK images + edge tracker "
+                        "(one deterministic repetition, ~10 s)")
+    p.add_argument("--reps", type=int, default=None, metavar="N",
+                   help="Monte Carlo repetitions (default: 1); with --camera rendered: repetitions of the "
+                        "geometric comparison at the matched noise (default: 50)")
     p.add_argument("--seed", type=int, default=None, help="seed; repetition r draws from a generator seeded by SeedSequence([seed, r]) (default: noise.seed)")
     p.add_argument("--out", default="results/calibration", metavar="DIR",
                    help="result folder (default: results/calibration); an existing campaign there with the same settings is resumed")
@@ -44,11 +55,14 @@ def run(args) -> int:
     from models.config import load_config
 
     cfg = load_config(args.config)
-    noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
     seed = cfg.seed if args.seed is None else args.seed
-    check_campaign_inputs(args.method, noise_deg, args.reps, args.workers)
+    if args.camera == "rendered":
+        return run_rendered(args, cfg, seed)
+    noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
+    reps = 1 if args.reps is None else args.reps
+    check_campaign_inputs(args.method, noise_deg, reps, args.workers)
     problem = extremal_configurations(cfg.geometry, cfg.camera)
-    result = run_campaign(problem, args.method, noise_deg, args.reps, seed, out_dir=args.out,
+    result = run_campaign(problem, args.method, noise_deg, reps, seed, out_dir=args.out,
                           workers=args.workers, dask_scheduler=args.dask_scheduler,
                           progress=not args.quiet, config_raw=cfg.raw,
                           dask_timeout_s=args.dask_timeout, path=args.path, cfg=cfg)
@@ -57,20 +71,74 @@ def run(args) -> int:
                      p_CA_std=first["p_CA_std"],
                      extra={"repetition": 0, "path": args.path, "configurations": list(problem.labels),
                             "seed_rule": "numpy.random.default_rng(SeedSequence([seed, repetition]).generate_state(1, uint64)[0])"})
-    s = result.summary
+    _report(args, result.summary, problem)
+    return 0
+
+
+def _report(args, s: dict, problem) -> None:
     if args.json:
         from models.io import to_json_text
 
         print(to_json_text(s), end="")
     else:
-        print(f"{s['method']} calibration, noise {s['noise_deg']:g} deg, {s['reps']} repetition(s), "
+        camera = "rendered images, one deterministic repetition" if args.camera == "rendered" else f"{s['reps']} repetition(s)"
+        print(f"{s['method']} calibration, noise {s['noise_deg']:g} deg, {camera}, "
               f"{s['configurations_used']} configurations ({len(s['configurations_skipped'])} skipped), {args.path} path")
         print(f"  median point error {s['median_point_error_mm']:.3f} mm, RMS {s['rms_point_error_mm']:.3f} mm "
               f"(CRLB {s['crlb_rms_point_error_mm']:.3f} mm)")
         print(f"  largest component error: median over repetitions {s['median_max_component_error_mm']:.3f} mm, "
               f"worst {s['worst_component_error_mm']:.3f} mm")
+        if args.camera == "rendered":
+            g = s["geometric_at_matched_noise"]
+            print(f"  legs tracked in {s['configurations_tracked_per_leg']} of {s['configurations_used']} configurations "
+                  f"(all six in {s['configurations_with_all_legs_tracked']})")
+            print(f"  geometric camera at {g['noise_deg']:g} deg, {g['reps']} repetitions: median point error "
+                  f"{g['median_point_error_mm']:.3f} mm, RMS {g['rms_point_error_mm']:.3f} mm, "
+                  f"largest component median {g['median_max_component_error_mm']:.3f} mm")
         print(f"  wall time {s['wall_time_s']:.2f} s ({s['backend']}); results in {args.out}/ "
-              f"(summary.json, calibration.json, reps/)")
+              f"(summary.json, calibration.json, reps/{', frames' if args.camera == 'rendered' else ''})")
     for lab, why in problem.skipped:
         sys.stderr.write(f"skipped configuration {lab}: {why}\n")
+
+
+def run_rendered(args, cfg, seed: int) -> int:
+    """--camera rendered: one calibration from tracked image edges, beside the geometric camera (Section VI-C)."""
+    from pathlib import Path
+
+    from analysis.calibration import extremal_configurations
+    from analysis.campaign import _manifest, _prepare_dir, check_campaign_inputs, rep_path
+    from analysis.image_noise import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images, stderr_progress
+    from analysis.render_media import TrackedFramesRecorder
+    from diagrams.rendered_camera import observed_cylinder_length
+    from models.calibration_file import save_calibration
+    from models.errors import ConfigError
+    from models.io import write_json_atomic
+
+    noise_deg = RENDERED_MATCHED_NOISE_DEG if args.noise_deg is None else args.noise_deg
+    geometric_reps = 50 if args.reps is None else args.reps
+    check_campaign_inputs(args.method, noise_deg, geometric_reps, args.workers)
+    if args.path != "kinematic":
+        raise ConfigError("--camera rendered renders the configurations posed kinematically; --path diagram is not supported with it")
+    if args.dask_scheduler:
+        raise ConfigError("--camera rendered runs one deterministic repetition in-process; --dask-scheduler does not apply")
+    if args.reps is not None and args.reps > 1 and not args.quiet:
+        sys.stderr.write(f"calibrate: rendered images are deterministic, one repetition; --reps {args.reps} "
+                         "applies to the geometric comparison\n")
+    problem = extremal_configurations(cfg.geometry, cfg.camera)
+    out = Path(args.out)
+    manifest = _manifest(problem, args.method, noise_deg, seed, cfg.raw, "rendered")
+    _prepare_dir(out, manifest, 0)  # refuses a folder holding another campaign
+    recorder = TrackedFramesRecorder(cfg, out, problem.n, observed_cylinder_length(None, cfg), problem.labels)
+    progress = None if args.quiet else stderr_progress("calibrate rendered: configuration", 8)
+    summary, rep = calibrate_from_images(cfg, problem, args.method, noise_deg, seed, geometric_reps,
+                                         progress=progress, on_frame=recorder)
+    recorder.finish()
+    write_json_atomic(rep_path(out, 0), rep)
+    write_json_atomic(out / "summary.json", summary)
+    save_calibration(out / "calibration.json", rep["p_CA"], args.method, noise_deg, seed, problem.n,
+                     p_CA_std=rep["p_CA_std"],
+                     extra={"repetition": 0, "camera": "rendered", "path": "kinematic",
+                            "configurations": list(problem.labels),
+                            "configurations_tracked_per_leg": summary["configurations_tracked_per_leg"]})
+    _report(args, summary, problem)
     return 0
