@@ -7,7 +7,8 @@ DESCRIPTION = (
     "with all legs at minimum length and servo to the goal (default: 10 cm up the platform z axis and "
     "15 deg about its x axis). Writes into --out: summary.json, signals.npz (every logged signal), "
     "leg_errors.png (Fig. 7), joint_velocities.png (Fig. 8), trajectories.png (Fig. 9) and "
-    "meshcat_recording.html (a standalone Meshcat replay). Exit 2 with one line for a goal outside "
+    "meshcat_recording.html (a standalone Meshcat replay); with --camera rendered also camera_frame_*.png "
+    "(the tracked edges drawn over the camera image) and camera_servo.gif (the servo seen by the camera). Exit 2 with one line for a goal outside "
     "the workspace, a singular goal, fewer than three legs or bad input."
 )
 
@@ -57,6 +58,7 @@ def add_arguments(p):
     p.add_argument("--out", metavar="DIR", default="results/simulate", help="output folder (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
+    p.add_argument("--no-media", action="store_true", help="with --camera rendered: skip the annotated frames and the GIF")
     p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")
 
 
@@ -166,6 +168,11 @@ def run(args) -> int:
     summary = dict(result.summary, calibration_file=args.calibration)
     try:
         write_results(out, result, summary, cfg, write_html=not args.no_html)
+        if args.camera == "rendered" and not args.no_media:
+            from analysis.render_media import write_servo_media
+
+            print("simulate: rendering the annotated frames and camera_servo.gif", file=sys.stderr, flush=True)
+            write_servo_media(cfg, result, out)
     except OSError as exc:
         raise ConfigError(f"cannot write the results into {out}: {exc.strerror or exc}") from None
     if args.json:
