@@ -96,18 +96,23 @@ def pose_between(a, b, fraction: float):
 
 
 def run(args) -> int:
+    import math
     import sys
 
     from diagrams.closed_loop import simulate_closed_loop
     from diagrams.plant import benchmark_bare_plant
     from models.config import load_config
     from models.errors import ConfigError
-    from models.io import to_json_text, write_json_atomic
+    from models.io import check_output_file, to_json_text, write_json_atomic
 
     cfg = load_config(args.config)
     duration = float(cfg.raw["scenario"]["duration"] if args.duration is None else args.duration)
-    if not duration > 0 or args.repeat < 1 or args.steps < 1:
-        raise ConfigError("--duration must be positive, --repeat and --steps at least 1")
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"--duration must be a positive number of seconds, got {duration}")
+    if args.repeat < 1 or args.steps < 1:
+        raise ConfigError(f"--repeat and --steps must be at least 1, got {args.repeat} and {args.steps}")
+    if args.out:
+        check_output_file(args.out)
     closed, bare = None, None
     for k in range(args.repeat):
         sys.stderr.write(f"bench: closed loop, run {k + 1}/{args.repeat} ({duration:g} s simulated)\n")

@@ -45,20 +45,22 @@ def parse_plan(text: str | None):
 
 
 def run(args) -> int:
-
     import numpy as np
 
+    from analysis.cmd_singularity import checked_seed
     from analysis.mechanism_experiment import run as run_experiment
     from analysis.mechanism_report import report_markdown
     from models.config import load_config
     from models.errors import CalibrationError
-    from models.io import to_json_text, write_json_atomic, write_text_atomic
+    from models.io import check_output_folder, to_json_text, write_json_atomic, write_text_atomic
 
     cfg = load_config(args.config)
     noise_deg = DEFAULT_NOISE_DEG if args.noise_deg is None else args.noise_deg
     if not np.isfinite(noise_deg) or noise_deg < 0:
         raise CalibrationError(f"--noise-deg must be a non-negative number, got {noise_deg}")
-    seed = cfg.seed if args.seed is None else args.seed
+    seed = checked_seed(cfg, args.seed)
+    if args.out:
+        check_output_folder(args.out)
     observed = parse_plan(args.legs)
     if args.camera_locations is not None:
         locations = args.camera_locations

@@ -27,17 +27,19 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from analysis.cmd_singularity import checked_seed
     from models.config import load_config
     from models.errors import ConfigError
+    from models.io import check_output_folder
 
     if args.frames < 1:
         raise ConfigError(f"--frames must be at least 1, got {args.frames}")
     if args.annotated < 0:
         raise ConfigError(f"--annotated must be non-negative, got {args.annotated}")
     cfg = load_config(args.config)
+    seed = checked_seed(cfg, args.seed)
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a folder")
+    check_output_folder(out)
 
     import numpy as np
 
@@ -46,7 +48,6 @@ def run(args) -> int:
     from diagrams.posed_legs_scene import PosedLegsScene
     from models.io import write_json_atomic
 
-    seed = cfg.seed if args.seed is None else args.seed
     rng = np.random.default_rng(seed)
     poses = imn.random_reachable_poses(cfg, rng, args.frames)
     if not poses:

@@ -27,22 +27,26 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    import math
     from dataclasses import replace
 
+    from analysis.cmd_singularity import checked_seed
     from analysis.reproduce import ReproduceSettings, reproduce
     from models.config import load_config
     from models.errors import ConfigError
+    from models.io import check_output_folder
 
     cfg = load_config(args.config)
-    seed = cfg.seed if args.seed is None else args.seed
+    seed = checked_seed(cfg, args.seed)
     settings = ReproduceSettings.quick(seed, args.workers) if args.quick else ReproduceSettings(seed=seed, workers=args.workers)
     for name, value in (("--reps", args.reps), ("--refined-reps", args.refined_reps)):
         if value is not None and value < 1:
             raise ConfigError(f"{name} must be at least 1, got {value}")
-    if args.duration is not None and not args.duration > 0:
-        raise ConfigError(f"--duration must be positive, got {args.duration}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError(f"--duration must be a positive number of seconds, got {args.duration}")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    check_output_folder(args.out)
     settings = replace(settings,
                        linear_reps=args.reps or settings.linear_reps,
                        refined_reps=args.refined_reps or settings.refined_reps,

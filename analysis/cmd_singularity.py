@@ -31,24 +31,42 @@ def box_from_args(args, geometry):
     """WorkspaceBox from the flags over analysis.stability.default_box."""
     from analysis.stability import WorkspaceBox, default_box
 
+    from models.errors import ConfigError
+
     box = default_box(geometry)
     low, high = box.low.copy(), box.high.copy()
     for k, name in enumerate(("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg")):
         value = getattr(args, name, None)
         if value is not None:
+            flag = "--" + name.replace("_", "-")
+            if not (np.all(np.isfinite(value)) and value[0] <= value[1]):
+                raise ConfigError(f"{flag} MIN MAX must be finite numbers with MIN <= MAX, got {value[0]} {value[1]}")
             lo, hi = (np.deg2rad(value) if name.endswith("deg") else np.asarray(value, dtype=float))
             low[k], high[k] = lo, hi
     return WorkspaceBox(low, high)
 
 
+def checked_seed(cfg, seed: int | None) -> int:
+    """The --seed flag, or the configuration's noise.seed; ConfigError if negative (numpy refuses it)."""
+    from models.errors import ConfigError
+
+    seed = cfg.seed if seed is None else seed
+    if seed < 0:
+        raise ConfigError(f"seed must be a non-negative integer, got {seed} (--seed or noise.seed)")
+    return seed
+
+
 def setup(args, check):
-    """Common start of the analysis commands: validate flags, load the configuration, box and seed."""
+    """Common start of the analysis commands: validate flags and --out, load the configuration, box and seed."""
     from models.config import load_config
+    from models.io import check_output_folder
 
     check(args)
     cfg = load_config(args.config)
     box = box_from_args(args, cfg.geometry)
-    return cfg, box, cfg.seed if args.seed is None else args.seed
+    seed = checked_seed(cfg, args.seed)
+    check_output_folder(args.out)
+    return cfg, box, seed
 
 
 def emit(args, name: str, result: dict, text) -> int:
