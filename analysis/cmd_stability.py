@@ -29,6 +29,14 @@ def add_arguments(p):
                    help="desired leg directions in N^T: the configured goal's (default) or each pose's own (at convergence)")
     p.add_argument("--drake", action="store_true",
                    help="evaluate the trajectory margins on the Drake closed loop (simulate_closed_loop) instead of the kinematic loop")
+    p.add_argument("--no-drake-linearization", action="store_true",
+                   help="skip the finite-difference linearization of the Drake closed loop at the goal (~1 s)")
+    p.add_argument("--drake-rate-curve", action="store_true",
+                   help="also linearize the Drake loop at each calibration error of the robustness grid, direction set 0 (~10 s)")
+    p.add_argument("--drake-settle-periods", type=int, default=None, metavar="M",
+                   help="camera periods left for the fast actuator modes to die out before the measured window (default 2)")
+    p.add_argument("--drake-window-periods", type=int, default=None, metavar="K",
+                   help="camera periods of the measured window; rates = ln(eig(Phi^K))/(K T) (default 5)")
     add_box_arguments(p)
     p.add_argument("--seed", type=int, help="random seed (default: noise.seed of the configuration)")
     p.add_argument("--json", action="store_true", help="print the JSON summary on stdout")
@@ -44,6 +52,10 @@ def _check(args):
         raise ConfigError(f"--noise-deg must be a non-negative number, got {args.noise_deg}")
     if args.samples < 1 or args.directions < 1:
         raise ConfigError(f"--samples and --directions must be at least 1, got {args.samples} and {args.directions}")
+    for name in ("drake_settle_periods", "drake_window_periods"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise ConfigError(f"--{name.replace('_', '-')} must be at least 1, got {value}")
 
 
 def run(args) -> int:
@@ -99,6 +111,10 @@ def run(args) -> int:
     goal_q_hat = goal_true.q if ctrl["use_joint_sensors"] else np.full_like(goal_true.q, g.q_median)
     goal_margins = st.condition_margins(goal_true, goal_true.u_C, p_CA_hat[None], goal_q_hat, goal_true.u_C, legs)
     slowest = _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw)
+    drake = None
+    if not args.no_drake_linearization:
+        drake = _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, directions[0], radii,
+                                     {"perfect": rates_perfect, "estimate": rates_est}, gain, float(goal_margins["34"][0]))
 
     duration = float(cfg.section("scenario")["duration"])
     drake_summary = None
@@ -120,9 +136,7 @@ def run(args) -> int:
     traj_margins = st.condition_margins(tt, ut, np.broadcast_to(p_CA_hat, tt.p_CA.shape), qt_hat, ud_t, legs)
     final_error = float(np.linalg.norm(trajectory[-1].p - goal.p))
 
-    def pairs(ev):
-        return [[float(np.real(e)), float(np.imag(e))] for e in ev]
-
+    pairs = _pairs
     result = {
         "estimate": estimate,
         "calib_error_mm_per_point": error_mm,
@@ -156,6 +170,7 @@ def run(args) -> int:
         "rate_bound_from_goal_margin_34": -gain * float(goal_margins["34"][0]),
         "slowest_rate_vs_calib_error": {"radius_mm": 1e3 * radii, "worst_slowest_rate": slowest},
         "goal_linearization_unstable_from_mm": _first_crossing(1e3 * radii, slowest),
+        **(drake or {}),
         "trajectory": {
             "source": "drake simulate_closed_loop" if args.drake else "kinematic loop (legs follow q_dot exactly)",
             "drake_summary": drake_summary,
@@ -170,6 +185,86 @@ def run(args) -> int:
     }
     result["figures"] = _figures(args.out, margins, result, traj_margins, period)
     return emit(args, "stability", result, _text)
+
+
+def _pairs(ev):
+    """Complex eigenvalues as JSON [real, imag] pairs."""
+    return [[float(np.real(e)), float(np.imag(e))] for e in ev]
+
+
+def _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, direction, radii, kinematic, gain, goal_margin_34):
+    """Item 2 on the Drake closed loop (lin.drake_loop_linearization): rates at the goal, perfect and
+    estimated calibration, compared with the kinematic sampled loop; optionally versus calibration error."""
+    settle = args.drake_settle_periods or lin.DRAKE_SETTLE_PERIODS
+    window = args.drake_window_periods or lin.DRAKE_WINDOW_PERIODS
+    sys.stderr.write(f"stability: linearizing the Drake closed loop at the goal ({settle} + {window} periods, 12 runs each) ...\n")
+    runs = {name: lin.drake_loop_linearization(cfg, p, settle_periods=settle, window_periods=window)
+            for name, p in (("perfect", None), ("estimate", p_CA_hat))}
+    T = runs["perfect"].period
+    ideal = float(np.log(1.0 - gain * T) / T) if gain * T < 1 else None
+    out = {
+        "linearized_eigenvalues_drake": _pairs(runs["estimate"].rates),
+        "linearized_eigenvalues_drake_perfect_calibration": _pairs(runs["perfect"].rates),
+        "linearized_drake": {
+            "method": (
+                f"Drake closed loop (build_closed_loop, no noise) started at the goal moved by +-{runs['perfect'].step:g} "
+                f"(m, rad) along each chart direction, state from IK (set_initial_pose); platform pose read {settle} and "
+                f"{settle + window} camera periods later (half a plant step after the tick); "
+                f"Phi^{window} = X_{settle + window} X_{settle}^-1 from central differences; rates ln(eig)/({window} T), 1/s"
+            ),
+            "settle_periods": settle,
+            "window_periods": window,
+            "step": runs["perfect"].step,
+            "period_s": T,
+            "ideal_sampled_rate": ideal,
+            "continuous_design_rate": -gain,
+            "max_abs_difference_from_kinematic_sampled": lin.matched_difference(runs["estimate"].rates, kinematic["estimate"]),
+            "max_abs_difference_from_kinematic_sampled_perfect_calibration":
+                lin.matched_difference(runs["perfect"].rates, kinematic["perfect"]),
+            "max_relative_difference_from_ideal_sampled_perfect_calibration":
+                None if ideal is None else float(np.max(np.abs(runs["perfect"].rates - ideal)) / abs(ideal)),
+            "slowest_rate": float(runs["estimate"].rates[0].real),
+            "slowest_rate_perfect_calibration": float(runs["perfect"].rates[0].real),
+            "rate_bound_from_goal_margin_34": -gain * goal_margin_34,
+            "one_period_rates": _pairs(runs["estimate"].one_period_rates),
+            "one_period_rates_perfect_calibration": _pairs(runs["perfect"].one_period_rates),
+            "per_period_slowest_rate": runs["estimate"].per_period_slowest,
+            "per_period_slowest_rate_perfect_calibration": runs["perfect"].per_period_slowest,
+            "wall_time_s": sum(r.wall_time_s for r in runs.values()),
+        },
+    }
+    if args.drake_rate_curve:
+        out["linearized_drake"]["rate_vs_calib_error"] = _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain)
+    return out
+
+
+def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain):
+    """Slowest rate of the Drake loop, of the kinematic sampled loop and the (34) bound at the goal, when
+    every ^cA_i moves by r along direction set 0."""
+    from analysis import stability as st
+    from models.errors import KinematicsError
+
+    g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
+    ctrl = cfg.section("controller")
+    legs = list(ctrl["legs"])
+    kw = dict(gain=gain, legs=tuple(legs), use_joint_sensors=bool(ctrl["use_joint_sensors"]))
+    goal_true = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
+    q_hat = goal_true.q if ctrl["use_joint_sensors"] else np.full_like(goal_true.q, g.q_median)
+    drake, kinematic, bound = [], [], []
+    for k, r in enumerate(radii):
+        sys.stderr.write(f"\rstability: Drake rate curve {k + 1}/{len(radii)}")
+        p_hat = p_CA + r * direction
+        drake.append(float(lin.drake_loop_linearization(cfg, p_hat, settle_periods=settle, window_periods=window).rates[0].real))
+        try:
+            kinematic.append(float(lin.sampled_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=p_hat, **kw), 1.0 / float(
+                cfg.section("camera")["rate_hz"]))[1][0].real))
+        except (KinematicsError, np.linalg.LinAlgError):
+            kinematic.append(None)
+        m = st.condition_margins(goal_true, goal_true.u_C, p_hat[None], q_hat, goal_true.u_C, legs)["34"]
+        bound.append(-gain * float(m[0]))
+    sys.stderr.write("\n")
+    return {"radius_mm": 1e3 * radii, "drake_slowest_rate": drake, "kinematic_sampled_slowest_rate": kinematic,
+            "rate_bound_from_goal_margin_34": bound, "direction_set": 0}
 
 
 def _first_crossing(x, y):
@@ -214,8 +309,15 @@ def _text(r):
         f"  linearized loop at the goal unstable from a calibration error of {r['goal_linearization_unstable_from_mm']} mm (worst direction set)",
         f"  goal margin (34) {r['goal_margins']['34']:.4f} -> rate bound {r['rate_bound_from_goal_margin_34']:.4f} 1/s; "
         f"trajectory min margins (35) {r['trajectory']['min_margin_35']:.4f}, (36) {r['trajectory']['min_margin_36']:.4f}",
-        "  written: " + ", ".join(r["figures"]) + " and stability.json",
     ]
+    if "linearized_drake" in r:
+        d = r["linearized_drake"]
+        lines.append(
+            f"  Drake closed loop, Phi^{d['window_periods']} after {d['settle_periods']} periods: ln(z)/T perfect "
+            f"{np.round(np.array(r['linearized_eigenvalues_drake_perfect_calibration'])[:, 0], 5).tolist()}, estimate "
+            f"{np.round(np.array(r['linearized_eigenvalues_drake'])[:, 0], 4).tolist()}; max |Drake - kinematic sampled| "
+            f"{d['max_abs_difference_from_kinematic_sampled']:.2g} 1/s")
+    lines.append("  written: " + ", ".join(r["figures"]) + " and stability.json")
     return "\n".join(lines)
 
 
@@ -248,7 +350,14 @@ def _figures(out, margins, r, traj_margins, period) -> list[str]:
     a1.set_xlabel("calibration error on each ^cA_i (mm)")
     a1.set_ylabel("worst margin over poses and directions")
     a1.legend(fontsize=8)
-    a2.plot(s["radius_mm"], np.clip(s["worst_slowest_rate"], -5, 5), "o-")
+    a2.plot(s["radius_mm"], np.clip(s["worst_slowest_rate"], -5, 5), "o-", label="kinematic, continuous, worst set")
+    curve = r.get("linearized_drake", {}).get("rate_vs_calib_error")
+    if curve:
+        a2.plot(curve["radius_mm"], np.clip(curve["drake_slowest_rate"], -5, 5), "s-", label="Drake loop ln(z)/T, set 0")
+        a2.plot(curve["radius_mm"], np.clip(np.array(curve["kinematic_sampled_slowest_rate"], dtype=float), -5, 5), "x--",
+                label="kinematic sampled ln(z)/T, set 0")
+        a2.plot(curve["radius_mm"], np.clip(curve["rate_bound_from_goal_margin_34"], -5, 5), ":",
+                label="bound -lambda margin(34), set 0")
     a2.axhline(-r["gain"], color="g", ls=":", label="-lambda")
     a2.axhline(0, color="k", lw=0.8)
     a2.set_xlabel("calibration error on each ^cA_i (mm)")

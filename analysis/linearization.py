@@ -23,7 +23,7 @@ import numpy as np
 from models.camera import CameraModel
 from models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
 from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from models.so3 import rotation_from_rotvec, rotvec_from_rotation
 from models.vision_kinematics import (
     inverse_differential_kinematics,
     leg_errors,
@@ -85,7 +85,7 @@ class ServoLoop:
 
     def pose(self, x: np.ndarray) -> Pose:
         """X_WE at chart coordinates x = (v, w) about the goal."""
-        return Pose(rotation_from_rotvec(x[3:]) @ self.goal.R, self.goal.p + x[:3])
+        return pose_from_chart(self.goal, x)
 
     def step(self, X_WE: Pose, period: float) -> Pose:
         """One sample of the sampled loop: q_dot held for `period`, then forward kinematics."""
@@ -94,9 +94,17 @@ class ServoLoop:
 
     def chart(self, X_WE: Pose) -> np.ndarray:
         """Inverse of `pose`: x = (p - p_goal, rotvec(R R_goal^T))."""
-        from models.so3 import rotvec_from_rotation
+        return chart_from_pose(self.goal, X_WE)
 
-        return np.concatenate([X_WE.p - self.goal.p, rotvec_from_rotation(X_WE.R @ self.goal.R.T)])
+
+def pose_from_chart(goal: Pose, x: np.ndarray) -> Pose:
+    """X_WE = (exp([w]x) R_goal, p_goal + v) at chart coordinates x = (v, w) (m, rad) about `goal`."""
+    return Pose(rotation_from_rotvec(x[3:]) @ goal.R, goal.p + x[:3])
+
+
+def chart_from_pose(goal: Pose, X_WE: Pose) -> np.ndarray:
+    """Inverse of `pose_from_chart`: x = (p - p_goal, rotvec(R R_goal^T))."""
+    return np.concatenate([X_WE.p - goal.p, rotvec_from_rotation(X_WE.R @ goal.R.T)])
 
 
 def _central_jacobian(fun, n: int, h: float) -> np.ndarray:
@@ -138,3 +146,112 @@ def simulate(loop: ServoLoop, start: Pose, period: float, duration: float) -> li
     for _ in range(int(round(duration / period))):
         poses.append(loop.step(poses[-1], period))
     return poses
+
+
+# --- The Drake closed loop (diagrams/closed_loop.py), linearized by finite differences -----------
+
+# Drake linearization defaults: periods left for the fast modes to die out, periods of the measured
+# window, and the chart perturbation (m and rad). See docs/stability.md for how they were chosen.
+DRAKE_SETTLE_PERIODS = 2
+DRAKE_WINDOW_PERIODS = 5
+DRAKE_STEP = 1e-4
+
+
+@dataclass(frozen=True)
+class DrakeLinearization:
+    """The sampled Drake closed loop linearized at the goal (`drake_loop_linearization`).
+
+    rates: (6,) ln(z)/T (1/s) of the slow modes, sorted by real part (slowest first), with z the
+    eigenvalues of the one-period map Phi (z^k = eigenvalues of Phi^k, principal k-th root).
+    one_period_rates: the same from the first period alone (t = 0 -> T, fast modes not yet settled).
+    per_period_slowest: (settle + window,) slowest rate of each single period X_k X_{k-1}^-1.
+    """
+
+    rates: np.ndarray
+    z: np.ndarray
+    Phi_k: np.ndarray  # (6, 6) map of the chart over the window of k periods
+    one_period_rates: np.ndarray
+    per_period_slowest: np.ndarray
+    period: float
+    settle_periods: int
+    window_periods: int
+    step: float
+    wall_time_s: float
+
+
+def drake_loop_response(loop, goal: Pose, x: np.ndarray, times) -> np.ndarray:
+    """Chart coordinates (len(times), 6) of the platform of a built closed loop started at chart x.
+
+    loop: a diagrams.closed_loop.ClosedLoopDiagram. The state is set from inverse kinematics
+    (ActuatedHexapod.set_initial_pose: joints, zero velocities, actuator target = q), the
+    controller's held command is zero, and the camera samples at t = 0 (initialization).
+    """
+    from pydrake.systems.analysis import Simulator
+
+    context = loop.diagram.CreateDefaultContext()
+    loop.hexapod.set_initial_pose(context, pose_from_chart(goal, x))
+    simulator = Simulator(loop.diagram, context)
+    simulator.Initialize()
+    rows = []
+    for t in times:
+        simulator.AdvanceTo(float(t))
+        rows.append(chart_from_pose(goal, loop.hexapod.platform_pose(context)))
+    return np.array(rows)
+
+
+def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose | None = None,
+                             settle_periods: int = DRAKE_SETTLE_PERIODS, window_periods: int = DRAKE_WINDOW_PERIODS,
+                             step: float = DRAKE_STEP) -> DrakeLinearization:
+    """Eigenvalues of the Drake closed loop's platform-pose error at the goal (issue 5, item 2).
+
+    The loop of diagrams/closed_loop.py (plant, actuation, geometric camera without noise,
+    estimator eq. 17, controller eq. 32 with ^cA_hat_i = p_CA_hat) is started from the goal moved
+    by +-step along each chart direction (x = (v, w), `pose_from_chart`) and sampled at
+    t_j = j T (T = camera period). Central differences give X_j = dx(t_j)/dx(0) (6x6). After
+    `settle_periods` the fast modes (PD actuators, held command) have died out and the pose
+    error evolves by the slow modes only, so Phi^k = X_{m+k} X_m^-1 (k = window_periods); its
+    eigenvalues z^k give rates ln(z^k)/(kT), to compare with ln(1 - lambda T)/T (ideal sampled loop)
+    and -lambda (continuous loop). Differences cancel the common motion (sag under gravity).
+    """
+    import time
+
+    from diagrams.closed_loop import build_closed_loop, resolve_legs
+    from systems.leg_servo_controller import GainSchedule
+
+    if settle_periods < 1 or window_periods < 1 or not (np.isfinite(step) and step > 0):
+        raise ValueError("settle_periods and window_periods must be >= 1 and step > 0")
+    start = time.perf_counter()
+    g, cam = cfg.geometry, cfg.camera
+    ctrl = cfg.raw["controller"]
+    goal = cfg.goal_pose() if goal is None else goal
+    p_CA = cam.X_CW.apply(g.p_WA) if p_CA_hat is None else np.asarray(p_CA_hat, dtype=float).reshape(6, 3)
+    schedule = GainSchedule(float(ctrl["gain"]), bool(ctrl["adaptive"]), float(ctrl["gain_zero"]),
+                            float(ctrl["gain_inf"]), float(ctrl["slope_zero"]))
+    loop = build_closed_loop(cfg, goal, p_CA, schedule, resolve_legs(cfg), bool(ctrl["use_joint_sensors"]),
+                             0.0, cfg.seed)
+    period = 1.0 / loop.rate_hz
+    n = settle_periods + window_periods
+    # Read half a plant step after each camera tick: no event lies there, so floating-point rounding
+    # of the tick times cannot move a read across a plant step (the state is the one after that step).
+    times = period * np.arange(n + 1) + 0.5 * float(cfg.raw["simulation"]["time_step"])
+    X = np.stack([(drake_loop_response(loop, goal, step * e, times) - drake_loop_response(loop, goal, -step * e, times))
+                  / (2.0 * step) for e in np.eye(6)], axis=2)  # (n + 1, 6, 6): X[j] = dx(t_j)/dx(0)
+
+    def rates_of(M, periods):
+        r = np.log(np.linalg.eigvals(M).astype(complex)) / (periods * period)
+        return r[np.argsort(-r.real)]
+
+    Phi_k = X[n] @ np.linalg.inv(X[settle_periods])
+    rates = rates_of(Phi_k, window_periods)
+    per_period = np.array([rates_of(X[j] @ np.linalg.inv(X[j - 1]), 1)[0].real for j in range(1, n + 1)])
+    return DrakeLinearization(rates, np.exp(rates * period), Phi_k, rates_of(X[1], 1), per_period, period,
+                              settle_periods, window_periods, step, time.perf_counter() - start)
+
+
+def matched_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest |a_i - b_pi(i)| over the pairing pi of two eigenvalue sets that minimizes the total distance."""
+    from scipy.optimize import linear_sum_assignment
+
+    cost = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    return float(cost[rows, cols].max())
