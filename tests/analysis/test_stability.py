@@ -134,12 +134,38 @@ def test_kinematic_loop_converges_to_the_goal(cfg):
     assert e1 < 0.05 * e0  # exp(-2 * 3) ~ 0.0025 ideally
 
 
+def test_drake_loop_slow_rates_match_the_sampled_kinematic_prediction(cfg):
+    """Perfect calibration: the six slow rates of the Drake loop are ln(1 - lambda T)/T, not -lambda."""
+    d = lin.drake_loop_linearization(cfg, settle_periods=2, window_periods=3)
+    gain, T = float(cfg.raw["controller"]["gain"]), d.period
+    ideal = np.log(1 - gain * T) / T
+    assert d.rates.shape == (6,) and np.abs(d.rates.imag).max() < 1e-3
+    np.testing.assert_allclose(d.rates.real, ideal, rtol=2e-3)  # measured: 1.1e-4
+    assert np.all(np.abs(d.rates.real + gain) > 0.5 * 0.5 * gain**2 * T)  # resolves the sampling shift from -lambda
+    np.testing.assert_allclose(np.sort(np.abs(d.z) ** d.window_periods), np.sort(np.abs(np.linalg.eigvals(d.Phi_k))), rtol=1e-9)
+
+
+def test_drake_loop_rates_with_calibration_error_follow_the_kinematic_loop(cfg):
+    g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
+    p_CA_hat = cam.X_CW.apply(g.p_WA) + 0.04 * st.perturbation_directions(np.random.default_rng(0), 1)[0]
+    d = lin.drake_loop_linearization(cfg, p_CA_hat, settle_periods=2, window_periods=3)
+    _, kinematic = lin.sampled_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=p_CA_hat), d.period)
+    assert lin.matched_difference(d.rates, kinematic) < 2e-3  # measured ~1e-4
+    assert d.rates[0].real > -0.95 and np.abs(d.rates.imag).max() > 0.05  # the error does slow and rotate modes
+
+
+def test_matched_difference_pairs_nearest_eigenvalues():
+    a = np.array([1.0, 2.0 + 1j, 2.0 - 1j])
+    assert lin.matched_difference(a, np.array([2.0 - 1.1j, 1.05, 2.0 + 1j])) == pytest.approx(0.1)
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
         (["--calib-error-mm", "nan"], "--calib-error-mm must be a non-negative number"),
         (["--noise-deg", "-1"], "--noise-deg must be a non-negative number"),
         (["--samples", "0"], "--samples and --directions must be at least 1"),
+        (["--drake-window-periods", "0"], "--drake-window-periods must be at least 1"),
         (["--z", "1.0", "2.0"], "no pose with all legs within the stroke"),
     ],
 )
@@ -161,6 +187,10 @@ def test_cli_small_run_writes_json_and_figures(tmp_path, capsys):
         assert key in data
     assert 0 < data["condition_35_min_margin"] < 1 and data["fraction_of_workspace_stable"] == 1.0
     np.testing.assert_allclose(np.array(data["linearized_eigenvalues_perfect_calibration"])[:, 0], -1.0, rtol=1e-3)
+    drake = np.array(data["linearized_eigenvalues_drake_perfect_calibration"])
+    np.testing.assert_allclose(drake[:, 0], data["linearized_drake"]["ideal_sampled_rate"], rtol=2e-3)
+    assert len(data["linearized_eigenvalues_drake"]) == 6
+    assert data["linearized_drake"]["max_abs_difference_from_kinematic_sampled"] < 2e-3
     for f in data["figures"]:
         assert (out / f).stat().st_size > 1000
 
