@@ -47,6 +47,7 @@ def run(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     check_output_folder(args.out)
+    check_resume_files(args.out)
     settings = replace(settings,
                        linear_reps=args.reps or settings.linear_reps,
                        refined_reps=args.refined_reps or settings.refined_reps,
@@ -60,3 +61,18 @@ def run(args) -> int:
         print(f"  D {noise}: calibration largest component {row['linear']['calibration_max_component_error_mm']:.2f} mm, "
               f"tail median {row['linear']['tail_median_mm']:.3f} mm, max {row['linear']['tail_max_mm']:.3f} mm")
     return 0
+
+
+def check_resume_files(out) -> None:
+    """Read every campaign manifest and repetition under DIR/campaigns/ before any work: a corrupt resume
+    file fails in a second with one line, not after the servo runs (analysis.campaign's own checks)."""
+    from pathlib import Path
+
+    from analysis.campaign import _read_json, load_repetition
+
+    for manifest in sorted(Path(out).glob("campaigns/*/campaign.json")):
+        method = _read_json(manifest, "resume file")
+        method = method.get("method") if isinstance(method, dict) else None
+        for rep_file in sorted(manifest.parent.glob("reps/rep_*.json")):
+            if rep_file.stem[4:].isdigit():
+                load_repetition(rep_file, int(rep_file.stem[4:]), method)
