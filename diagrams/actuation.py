@@ -1,14 +1,22 @@
 """Leg velocity actuation: the control law's q_dot (eq. 32, 2006 paper) turned into leg motion.
 
-`LegVelocityActuation` integrates the commanded leg velocities into a target leg length, clamped
-to the stroke [q_min, q_max] (no wind-up), and outputs the desired state [q_d, v_d] of the PD
-controllers that SAP applies implicitly on each prismatic joint actuator
-(JointActuator.set_controller_gains, see shared/DESIGN.md).
+`LegVelocityActuation` models the legs' drive: it limits the commanded leg speed (`speed_limited`:
+one scale factor for the six legs, so the commanded joint-space direction, hence the platform's
+direction of motion, is kept), integrates it into a target leg length clamped to the stroke
+[q_min, q_max] (no wind-up), and outputs the desired state [q_d, v_d] of the PD controllers that
+SAP applies implicitly on each prismatic joint actuator (JointActuator.set_controller_gains,
+see shared/DESIGN.md).
+
+Why a speed limit: the discrete plant integrates each body's pose to first order over a step, so
+the six loops open by a second-order drift ~ (v dt)^2 / q per step that SAP's ball constraints
+then pull back; it grows with the square of the leg speed (3.4 um at the 0.18 m/s start of a
+lambda = 2 run, 5 ms step). Limiting the leg speed to 0.08 m/s keeps it below 1 um in every
+issue-3 run (docs/plant.md); a limit on the acceleration instead does not (measured there).
 
 SAP's implicit PD acts on the positions at the END of the step, q_{n+1}. The output therefore
-looks one step ahead: q_d = clamp(q_target + dt q_dot_cmd), v_d = (q_d - q_target)/dt, and the
-periodic update stores q_target <- q_d. The command feeds through to the output (no extra step
-of delay); the integrator state itself only changes at the plant's time step.
+looks one step ahead: q_d = clamp(q_target + dt v), v_d = (q_d - q_target)/dt with v the
+speed-limited command, and the periodic update stores q_target <- q_d. The command feeds through
+to the output (no extra step of delay); the integrator state only changes at the plant's step.
 """
 from __future__ import annotations
 
@@ -22,6 +30,9 @@ from models.hexapod import HexapodGeometry
 # Measured in docs/plant.md (tracking error vs integrated target, 2 cm/s command).
 DEFAULT_KP = 1.0e6
 DEFAULT_KD = 2.0e3
+# Largest leg speed (m/s) of the drive, a property of the actuators. docs/plant.md: every issue-3
+# run keeps its ball constraints below 1 um; the default run (0.088 m/s peak) barely changes.
+DEFAULT_MAX_LEG_SPEED = 0.08
 
 
 def clamped_step(q_target: np.ndarray, q_dot: np.ndarray, dt: float, q_min: float, q_max: float):
@@ -30,16 +41,25 @@ def clamped_step(q_target: np.ndarray, q_dot: np.ndarray, dt: float, q_min: floa
     return q_next, (q_next - q_target) / dt
 
 
+def speed_limited(q_dot: np.ndarray, max_speed: float) -> np.ndarray:
+    """q_dot scaled by one factor so that max_i |q_dot_i| <= max_speed (its direction in joint space kept)."""
+    q_dot = np.asarray(q_dot, dtype=float)
+    largest = float(np.max(np.abs(q_dot)))
+    return q_dot if largest <= max_speed else q_dot * (max_speed / largest)
+
+
 class LegVelocityActuation(LeafSystem):
-    """Integrate q_dot (6, m/s) into the clamped target; output the PD desired state (12).
+    """Limit the speed of q_dot (6, m/s), integrate it into the clamped target, output the PD desired state (12).
 
     Ports: input `leg_velocity_command` (6); output `desired_state` (12 = [q_d, v_d]).
-    Discrete state: q_target (6), updated every `time_step` s.
+    Discrete state: q_target (6), updated every `time_step` s. `max_speed` = inf: no limit.
     """
 
-    def __init__(self, geometry: HexapodGeometry, time_step: float):
+    def __init__(self, geometry: HexapodGeometry, time_step: float, max_speed: float = DEFAULT_MAX_LEG_SPEED):
         super().__init__()
-        self._dt = float(time_step)
+        if not max_speed > 0:
+            raise ValueError(f"max_speed must be positive, got {max_speed} m/s")
+        self._dt, self.max_speed = float(time_step), float(max_speed)
         self._q_min, self._q_max = float(geometry.stroke_min), float(geometry.stroke_max)
         self._state = self.DeclareDiscreteState(np.full(6, self._q_min))
         self._command = self.DeclareVectorInputPort("leg_velocity_command", 6)
@@ -48,7 +68,7 @@ class LegVelocityActuation(LeafSystem):
 
     def _step(self, context):
         q = context.get_discrete_state(self._state).get_value()
-        q_dot = self._command.Eval(context)
+        q_dot = speed_limited(self._command.Eval(context), self.max_speed)
         return clamped_step(q, q_dot, self._dt, self._q_min, self._q_max)
 
     def _calc_desired_state(self, context, output: BasicVector):

@@ -22,7 +22,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ApplyMultibodyP
 from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UniversalJoint, UnitInertia
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from diagrams.actuation import DEFAULT_KD, DEFAULT_KP, LegVelocityActuation, set_pd_gains
+from diagrams.actuation import DEFAULT_KD, DEFAULT_KP, DEFAULT_MAX_LEG_SPEED, LegVelocityActuation, set_pd_gains
 from models.errors import KinematicsError
 from models.hexapod import HexapodGeometry, inverse_kinematics, within_stroke
 from models.pose import Pose
@@ -230,15 +230,18 @@ class LegEncoders(LeafSystem):
         output.SetFromVector(self._state.Eval(context)[self._rows])
 
 
-def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD) -> ActuatedHexapod:
+def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD,
+                         max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> ActuatedHexapod:
     """Plant + scene graph + leg encoders + leg velocity actuation, wired in `builder`.
+
+    `max_leg_speed` (m/s) is the drive's speed limit (diagrams/actuation.py; inf = none).
 
     The caller connects `command_input` (leg_velocity_command, 6 m/s) and calls
     `set_initial_pose(root_context, X_WE)` once the diagram context exists.
     """
     plant, scene_graph, parts = build_hexapod_plant(builder, cfg, kp, kd)
     time_step = float(cfg.raw["simulation"]["time_step"])
-    actuation = builder.AddNamedSystem("leg_velocity_actuation", LegVelocityActuation(cfg.geometry, time_step))
+    actuation = builder.AddNamedSystem("leg_velocity_actuation", LegVelocityActuation(cfg.geometry, time_step, max_leg_speed))
     builder.Connect(actuation.GetOutputPort("desired_state"), plant.get_desired_state_input_port(_model_instance(plant, parts)))
     encoders = builder.AddNamedSystem("leg_encoders", LegEncoders(plant, parts["prismatic_joints"]))
     builder.Connect(plant.get_state_output_port(), encoders.get_input_port(0))
@@ -277,7 +280,8 @@ class PlantRun:
 
 
 def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: Pose | None = None,
-                   sample_period: float | None = None) -> PlantRun:
+                   sample_period: float | None = None,
+                   max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> PlantRun:
     """Plant + actuation alone under a constant leg velocity command (m/s), from X_WE0 (default home).
 
     Samples every `sample_period` s (default: the plant step); with sample_period >= duration the
@@ -288,7 +292,7 @@ def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: 
     from pydrake.systems.primitives import ConstantVectorSource
 
     builder = DiagramBuilder()
-    hexapod = add_actuated_hexapod(builder, cfg)
+    hexapod = add_actuated_hexapod(builder, cfg, max_leg_speed=max_leg_speed)
     source = builder.AddSystem(ConstantVectorSource(np.asarray(leg_velocity, dtype=float).reshape(6)))
     builder.Connect(source.get_output_port(), hexapod.command_input)
     diagram = builder.Build()

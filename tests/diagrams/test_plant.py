@@ -11,7 +11,7 @@ pytest.importorskip("pydrake")
 from pydrake.geometry import Role  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 
-from diagrams.actuation import clamped_step  # noqa: E402
+from diagrams.actuation import DEFAULT_MAX_LEG_SPEED, clamped_step, speed_limited  # noqa: E402
 from diagrams.plant import (  # noqa: E402
     TUBE_LENGTH,
     add_actuated_hexapod,
@@ -66,6 +66,30 @@ def test_clamped_step_saturates_at_the_stroke():
     q_next, rate = clamped_step(q, v, 0.005, 0.345, 0.485)
     np.testing.assert_allclose(q_next, [0.345, 0.485, 0.4001, 0.345, 0.485, 0.4099])
     np.testing.assert_allclose(rate, (q_next - q) / 0.005)
+
+
+def test_speed_limit_scales_all_legs_together():
+    v = np.array([0.16, -0.04, 0.08, 0.0, -0.12, 0.02])
+    limited = speed_limited(v, 0.08)
+    assert np.max(np.abs(limited)) == pytest.approx(0.08)
+    np.testing.assert_allclose(limited * np.linalg.norm(v) / np.linalg.norm(limited), v)  # same direction
+    np.testing.assert_array_equal(speed_limited(0.5 * v, 0.08), 0.5 * v)  # within the limit: unchanged
+
+
+def test_fast_command_is_limited_and_keeps_the_loops_closed(cfg):
+    """A 0.2 m/s command along the Section VI-B motion (faster than the drive) moves the legs at the
+    limit in the same direction, and the ball constraints stay closed to 1 um; with no limit they
+    open by more than twice as much (the drift grows with the square of the speed, docs/plant.md)."""
+    q_home, _ = inverse_kinematics(cfg.geometry, cfg.geometry.home_pose())
+    q_goal, _ = inverse_kinematics(cfg.geometry, cfg.goal_pose())
+    velocity = 0.2 * (q_goal - q_home) / np.max(np.abs(q_goal - q_home))
+    run = run_bare_plant(cfg, velocity, 0.1)
+    expected = q_home + run.times[:, None] * velocity[None] * (DEFAULT_MAX_LEG_SPEED / 0.2)
+    np.testing.assert_allclose(run.targets, expected, atol=1e-12)
+    assert run.constraint_violation.max() < 1e-6
+    unlimited = run_bare_plant(cfg, velocity, 0.1, max_leg_speed=np.inf)
+    np.testing.assert_allclose(unlimited.targets[-1], q_home + 0.1 * velocity, atol=1e-12)
+    assert unlimited.constraint_violation.max() > 2.0 * run.constraint_violation.max()
 
 
 def test_ports_and_sizes(built):
