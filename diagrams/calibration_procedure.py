@@ -62,7 +62,7 @@ def record_extremal_edges(cfg, problem: CalibrationProblem, noise_deg: float, se
     from systems.leg_camera import LegCamera
 
     builder = DiagramBuilder()
-    hexapod = add_actuated_hexapod(builder, cfg)
+    hexapod = add_actuated_hexapod(builder, cfg, max_leg_speed=V_MAX)  # a drive fast enough for the schedule
     at_max = np.array([[c == "1" for c in lab] for lab in problem.labels])
     command = builder.AddNamedSystem("extremal_leg_command", ExtremalLegCommand(at_max, dwell_s, SETTLE_READ_S, V_MAX))
     builder.Connect(command.get_output_port(0), hexapod.command_input)
