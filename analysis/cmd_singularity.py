@@ -39,8 +39,10 @@ def box_from_args(args, geometry):
         value = getattr(args, name, None)
         if value is not None:
             flag = "--" + name.replace("_", "-")
-            if not (np.all(np.isfinite(value)) and value[0] <= value[1]):
-                raise ConfigError(f"{flag} MIN MAX must be finite numbers with MIN <= MAX, got {value[0]} {value[1]}")
+            if not np.all(np.isfinite(value)):
+                raise ConfigError(f"{flag}: bounds must be finite numbers, got {value[0]} {value[1]}")
+            if value[0] > value[1]:
+                raise ConfigError(f"{flag}: the lower bound exceeds its upper bound ({value[0]} > {value[1]})")
             lo, hi = (np.deg2rad(value) if name.endswith("deg") else np.asarray(value, dtype=float))
             low[k], high[k] = lo, hi
     return WorkspaceBox(low, high)
