@@ -12,7 +12,8 @@ DESCRIPTION = (
     "--calibration FILE; leg directions measured with --noise-deg) and their positivity margins (smallest "
     "eigenvalue of the symmetric part). Find the robustness radius: the largest calibration error for which "
     "(35) and (36) hold at every sampled pose for every random direction set. Linearize the kinematic closed "
-    "loop at the goal (continuous time, and sampled at the camera rate) and report its eigenvalues in 1/s. "
+    "loop at the goal (continuous time, and sampled at the camera rate) and the Drake closed loop (finite differences "
+    "of its sampled map after the fast actuator modes died out) and report their eigenvalues in 1/s. "
     "Writes stability.json and PNG figures into --out."
 )
 
