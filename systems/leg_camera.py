@@ -28,6 +28,7 @@ class LegCamera(LeafSystem):
         rate_hz: sampling rate; the measurement is held between samples.
         seed: seed of the noise Generator, reset at each simulator initialization.
         platform_body_index: index of the platform body E in the `body_poses` input.
+        phase_s: delay of each periodic sample after k / rate_hz (smaller than a plant step).
 
     Input `body_poses` (the plant's list of X_WB). Outputs, held between samples: `leg_edges`
     (36: leg i, edge j, 3 components of the normalized h^e in C; zeros where not visible),
@@ -37,7 +38,7 @@ class LegCamera(LeafSystem):
     """
 
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel, noise_deg: float,
-                 rate_hz: float, seed: int, platform_body_index):
+                 rate_hz: float, seed: int, platform_body_index, phase_s: float = 1e-5):
         super().__init__()
         if not (np.isfinite(noise_deg) and noise_deg >= 0):
             raise ConfigError(f"camera noise must be a non-negative angle in degrees, got {noise_deg}")
@@ -58,8 +59,14 @@ class LegCamera(LeafSystem):
                                      prerequisites_of_calc={self.discrete_state_ticket(self._edges_index)})
         self.DeclareStateOutputPort("leg_visibility", self._visibility_index)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        # Samples at 0 (initialization), then period, 2 period, ... (offset 0 would sample t = 0 twice).
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period, self._sample)
+        # Samples at 0 (initialization), then period + phase, 2 period + phase, ... (offset 0 would
+        # sample t = 0 twice). The small phase keeps each sample strictly after the plant step of the
+        # same tick: k * period and the plant's m * time_step differ by rounding at some ticks (0.14,
+        # 0.20 s for 50 Hz and 5 ms), which otherwise made the sample see the state before or after
+        # that step depending on the tick.
+        if not 0.0 <= phase_s < self.period:
+            raise ConfigError(f"camera phase must lie in [0, {self.period}) s, got {phase_s}")
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period + phase_s, self._sample)
 
     def measure(self, X_WE: Pose) -> tuple[np.ndarray, np.ndarray]:
         """(edges (6,2,3), visible (6,)) at X_WE, one draw of the noise; zeros where not visible."""
