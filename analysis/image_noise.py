@@ -398,3 +398,57 @@ def calibrate_from_images(cfg, problem, method: str, assumed_noise_deg: float, s
         "seconds_per_configuration": wall / problem.n,
     })
     return summary, rep
+
+
+def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = True, progress=None) -> dict:
+    """Render + tracking time per frame in the closed loop's own systems (diagrams.rendered_camera).
+
+    The plant is posed along the straight path from the start to the goal of the default scenario
+    (`frames` camera frames); each frame is one periodic update of the tracker, timed as the render of
+    its input image and the tracking. Also the mean angle error of the tracked h^e (eq. 15-16) and the
+    share of the image rendered.
+    """
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from diagrams.closed_loop import scenario_poses
+    from diagrams.plant import add_actuated_hexapod
+    from diagrams.rendered_camera import add_rendered_leg_camera
+    from models.so3 import rotvec_from_rotation
+
+    start, goal = scenario_poses(cfg)
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    source = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    builder.Connect(source.get_output_port(), hexapod.command_input)
+    cam = add_rendered_leg_camera(builder, hexapod, cfg, start_pose=start, region_of_interest=region_of_interest)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    tracker, tracker_context = cam.tracker, cam.tracker.GetMyContextFromRoot(context)
+    image_port = tracker.get_input_port(0)
+    w = rotvec_from_rotation(goal.R @ start.R.T)
+    render_s, track_s, errors, share = [], [], [], []
+    for k in range(frames):
+        s = k / max(frames - 1, 1)
+        X = Pose(rotation_from_rotvec(s * w) @ start.R, start.p + s * (goal.p - start.p))
+        hexapod.set_initial_pose(context, X)
+        t0 = time.perf_counter()
+        image = image_port.Eval(tracker_context)
+        t1 = time.perf_counter()
+        update = tracker.EvalUniquePeriodicDiscreteUpdate(tracker_context)  # tracks the (cached) image
+        t2 = time.perf_counter()
+        tracker_context.SetDiscreteState(update.value())
+        render_s.append(t1 - t0)
+        track_s.append(t2 - t1)
+        share.append(image.width() * image.height() / (cfg.camera.width * cfg.camera.height))
+        edges = cam.leg_edges_output.Eval(tracker_context).reshape(6, 2, 3)
+        valid = cam.leg_visibility_output.Eval(tracker_context) > 0.5
+        exact = observe_legs(cfg.geometry, cfg.camera, X).edges
+        errors += angle_between(edges[valid], exact[valid]).ravel().tolist()
+        if progress:
+            progress(k + 1, frames)
+    return {"frames": frames, "region_of_interest": region_of_interest,
+            "render_ms": _timing(render_s), "track_ms": _timing(track_s),
+            "render_plus_track_ms": _timing(np.array(render_s) + np.array(track_s)),
+            "rendered_image_share_mean": float(np.mean(share)),
+            "tracked_edges": len(errors), "angle_error_deg_mean": float(np.degrees(np.mean(errors))) if errors else None}

@@ -10,6 +10,12 @@ Pixel convention (measured): models.camera puts pixel centres at integers, as Dr
 documents, but the VTK image comes out shifted by half a pixel: edges fitted in it matched a
 model camera at (cx - 0.5, cy - 0.5) (mean edge error 0.007 deg instead of 0.026 deg). The
 sensor is therefore given (cx + 0.5, cy + 0.5) so that its pixels follow models.camera.
+
+Speed (measured, docs/image_loop.md): VTK's software render costs ~40 ns per pixel even for an empty
+scene, so by default the tracker is fed by a systems.region_of_interest_camera.RegionOfInterestCamera
+that renders, at each frame, only the rectangle around the legs the tracker predicts (the same pixels,
+about half the render time). The full-image RgbdSensor stays in the diagram for its colour and label
+images (rendered only when someone evaluates them).
 """
 from __future__ import annotations
 
@@ -47,14 +53,29 @@ def ensure_renderer(scene_graph, name: str = RENDERER_NAME) -> str:
     return name
 
 
-def make_rgbd_sensor(scene_graph, camera: CameraModel, renderer_name: str = RENDERER_NAME):
-    """An RgbdSensor welded to the world at X_WC with the intrinsics of `camera` (x right, y down, z forward)."""
-    from pydrake.geometry import ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera, RenderCameraCore
+def render_camera_core(camera: CameraModel, renderer_name: str = RENDERER_NAME):
+    """RenderCameraCore with the intrinsics of `camera` in the VTK pixel convention (module docstring)."""
+    from pydrake.geometry import ClippingRange, RenderCameraCore
     from pydrake.math import RigidTransform
-    from pydrake.systems.sensors import CameraInfo, RgbdSensor
+    from pydrake.systems.sensors import CameraInfo
 
     info = CameraInfo(camera.width, camera.height, camera.fx, camera.fy, camera.cx + VTK_PIXEL_SHIFT, camera.cy + VTK_PIXEL_SHIFT)
-    core = RenderCameraCore(renderer_name, info, ClippingRange(0.01, 20.0), RigidTransform())
+    return RenderCameraCore(renderer_name, info, ClippingRange(0.01, 20.0), RigidTransform())
+
+
+def color_render_camera(camera: CameraModel, renderer_name: str = RENDERER_NAME):
+    """ColorRenderCamera of `camera` (no window)."""
+    from pydrake.geometry import ColorRenderCamera
+
+    return ColorRenderCamera(render_camera_core(camera, renderer_name), False)
+
+
+def make_rgbd_sensor(scene_graph, camera: CameraModel, renderer_name: str = RENDERER_NAME):
+    """An RgbdSensor welded to the world at X_WC with the intrinsics of `camera` (x right, y down, z forward)."""
+    from pydrake.geometry import ColorRenderCamera, DepthRange, DepthRenderCamera
+    from pydrake.systems.sensors import RgbdSensor
+
+    core = render_camera_core(camera, renderer_name)
     return RgbdSensor(
         scene_graph.world_frame_id(),
         camera.X_WC.to_drake(),
@@ -74,18 +95,23 @@ class RenderedLegCamera:
     leg_edge_uncertainty_output: object
     color_image_output: object
     label_image_output: object
+    region_camera: object = None  # the RegionOfInterestCamera feeding the tracker (None: full images)
 
     def initialize(self, root_context, X_WE: Pose) -> None:
         """Restart tracking from the exact edges at a known platform pose (call after setting the plant state)."""
         self.tracker.initialize(self.tracker.GetMyMutableContextFromRoot(root_context), X_WE)
 
 
-def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None, start_pose: Pose | None = None):
+def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None, start_pose: Pose | None = None,
+                            region_of_interest: bool = True):
     """Add renderer, RgbdSensor and LegEdgeTracker to `builder` for the plant `hexapod` (docs/interfaces.md).
 
     rate_hz: frame rate (default cfg.raw['camera']['rendered_rate_hz']). start_pose: the known pose the
     tracker starts from (default the home pose, Section VI-B); use `.initialize` for another one later.
+    region_of_interest: feed the tracker through a RegionOfInterestCamera (only the rectangle it needs
+    is rendered); False: the full RgbdSensor image.
     """
+    from systems.region_of_interest_camera import RegionOfInterestCamera
     from systems.leg_edge_tracker import LegEdgeTracker, TrackerSettings
 
     rate = float(cfg.raw["camera"]["rendered_rate_hz"] if rate_hz is None else rate_hz)
@@ -96,7 +122,15 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
     settings = TrackerSettings(observed_length=observed_cylinder_length(hexapod, cfg))
     start = cfg.geometry.home_pose() if start_pose is None else start_pose
     tracker = builder.AddSystem(LegEdgeTracker(cfg.geometry, cfg.camera, settings, rate, start))
-    builder.Connect(sensor.color_image_output_port(), tracker.get_input_port(0))
+    roi = None
+    if region_of_interest:
+        roi = builder.AddSystem(RegionOfInterestCamera(cfg.camera, color_render_camera, hexapod.scene_graph.world_frame_id()))
+        roi.set_name("region_of_interest_camera")
+        builder.Connect(hexapod.scene_graph.get_query_output_port(), roi.GetInputPort("query_object"))
+        builder.Connect(tracker.GetOutputPort("region_of_interest"), roi.GetInputPort("region"))
+        builder.Connect(roi.GetOutputPort("color_image"), tracker.get_input_port(0))
+    else:
+        builder.Connect(sensor.color_image_output_port(), tracker.get_input_port(0))
     return RenderedLegCamera(
         sensor,
         tracker,
@@ -105,6 +139,7 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
         tracker.GetOutputPort("leg_edge_uncertainty"),
         sensor.color_image_output_port(),
         sensor.label_image_output_port(),
+        roi,
     )
 
 

@@ -47,6 +47,7 @@ class TrackerSettings:
     min_support_fraction: float = 0.25  # inliers / predicted segment length
     inlier_px: float = 1.5
     max_jump_px: float = 6.0        # fitted line vs prediction, at the segment ends
+    roi_margin_px: float = 8.0      # region of interest: beyond band, jump and tube radius
 
 
 @dataclass
@@ -180,6 +181,25 @@ class LegEdgeTrackerCore:
         pred = np.where(self.fresh[:, None, None], 2 * self.last - self.before, self.last)
         return pred / np.linalg.norm(pred, axis=-1, keepdims=True)
 
+    def region_of_interest(self) -> tuple[int, int, int, int]:
+        """(col, row, width, height) of the full image that the next `track` reads: the predicted observed
+        tubes widened by their image radius, the search band, the jump limit and roi_margin_px; the
+        whole image when no leg is predicted inside it."""
+        s, cam = self.settings, self.camera
+        pred = self.predicted_edges()
+        ends, _ = self._leg_segments(pred, s.observed_length)
+        ok = self.known & np.all(np.isfinite(ends), axis=(1, 2))
+        if not ok.any():
+            return 0, 0, cam.width, cam.height
+        radius = max(abs(cam.line_to_pixels(pred[i, k]) @ [*p, 1.0]) for i in np.flatnonzero(ok) for k in range(2) for p in ends[i])
+        widen = radius + s.band_half_width + s.max_jump_px + s.roi_margin_px
+        pts = ends[ok].reshape(-1, 2)
+        lo = np.maximum(np.floor(pts.min(0) - widen), 0).astype(int)
+        hi = np.minimum(np.ceil(pts.max(0) + widen), [cam.width - 1, cam.height - 1]).astype(int)
+        if np.any(hi - lo < 8):
+            return 0, 0, cam.width, cam.height
+        return int(lo[0]), int(lo[1]), int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)
+
     def _leg_segments(self, pred: np.ndarray, length: float):
         """Pixel end points (A_i, A_i + length u_i) and the silhouette quadrilateral of each predicted leg."""
         up_C = self.camera.X_CW.rotate(np.array([0.0, 0.0, 1.0]))  # legs rise from the base
@@ -201,9 +221,15 @@ class LegEdgeTrackerCore:
             polys[i] = np.array(corners)
         return ends, polys
 
-    def track(self, rgb: np.ndarray) -> TrackResult:
-        """Measure the edges in one RGB(A) frame and update the tracker memory."""
+    def track(self, rgb: np.ndarray, origin=(0, 0)) -> TrackResult:
+        """Measure the edges in one RGB(A) frame and update the tracker memory.
+
+        origin: (col, row) of the image's first pixel in the full camera image, when the frame is a
+        region of interest (diagrams.rendered_camera renders only the legs' region); lines stay in
+        full-image pixels of self.camera.
+        """
         s = self.settings
+        origin = np.asarray(origin, int)
         rgb = np.asarray(rgb)
         code = cv2.COLOR_RGBA2GRAY if rgb.shape[-1] == 4 else cv2.COLOR_RGB2GRAY
         gray_u8 = cv2.cvtColor(rgb, code)
@@ -224,7 +250,7 @@ class LegEdgeTrackerCore:
             fitted = []
             for side in range(2):
                 l_pred = _outward_pixel_line(self.camera, pred[i, side])
-                res = self._fit_edge(gray, canny, occluders, l_pred, ends[i])
+                res = self._fit_edge(gray, canny, occluders, l_pred, ends[i], origin)
                 if res is None:
                     ok = False
                     break
@@ -243,8 +269,11 @@ class LegEdgeTrackerCore:
         self._update(edges, valid)
         return TrackResult(edges, valid, np.where(valid[:, None], unc, 0.0), support)
 
-    def _fit_edge(self, gray, canny, occluders, l_pred, ends):
-        """Fit one edge line near l_pred; None when the support is too weak or the fit jumped."""
+    def _fit_edge(self, gray, canny, occluders, l_pred, ends, origin):
+        """Fit one edge line near l_pred; None when the support is too weak or the fit jumped.
+
+        gray, canny: the (region of interest) image whose pixel (0, 0) is full-image pixel `origin`.
+        """
         s = self.settings
         f0, t, length = _segment_on_line(l_pred, ends[0], ends[1])
         if length < 10:
@@ -255,16 +284,17 @@ class LegEdgeTrackerCore:
         w = s.band_half_width
         corners = np.array([a + w * n, a - w * n, b - w * n, b + w * n])
         height, width = gray.shape
+        oc, orow = int(origin[0]), int(origin[1])
         c0, r0 = np.floor(corners.min(0)).astype(int)
         c1, r1 = np.ceil(corners.max(0)).astype(int)
-        c0, r0 = max(c0, 0), max(r0, 0)
-        c1, r1 = min(c1, width - 1), min(r1, height - 1)
+        c0, r0 = max(c0, oc), max(r0, orow)
+        c1, r1 = min(c1, oc + width - 1), min(r1, orow + height - 1)
         if c1 <= c0 or r1 <= r0:
             return None
-        rows, cols = np.nonzero(canny[r0 : r1 + 1, c0 : c1 + 1])
-        rows += r0
-        cols += c0
-        pts = np.stack([cols, rows], axis=1).astype(float)
+        rows, cols = np.nonzero(canny[r0 - orow : r1 - orow + 1, c0 - oc : c1 - oc + 1])
+        rows += r0 - orow  # indices in the region of interest; pts below in full-image pixels
+        cols += c0 - oc
+        pts = np.stack([cols + oc, rows + orow], axis=1).astype(float)
         dist = pts @ n + l_pred[2]
         along = (pts - a) @ t
         seg = (1 - 2 * s.end_trim) * length
@@ -282,7 +312,7 @@ class LegEdgeTrackerCore:
         pts = pts[keep]
         if len(pts) < s.min_support:
             return None
-        pts = _subpixel_along_normal(gray, pts, n)
+        pts = _subpixel_along_normal(gray, pts - origin, n) + origin
         l_fit, inl = _robust_line_fit(pts, l_pred, s.inlier_px)
         n_in = int(inl.sum())
         if n_in < max(s.min_support, s.min_support_fraction * seg):
@@ -356,6 +386,11 @@ def _make_leaf_system():
             settings: TrackerSettings.
             rate_hz: frame rate of the camera.
             start_pose: X_WE at which tracking starts (exact edges at that pose).
+
+        The `region_of_interest` output (col, row, width, height; from the state only) is the part of the
+        image the next frame needs (LegEdgeTrackerCore.region_of_interest): connect it to a
+        systems.region_of_interest_camera.RegionOfInterestCamera to render only that. A colour image of
+        the full camera size is accepted as well (origin 0, 0).
         """
 
         def __init__(self, geometry, camera, settings: TrackerSettings, rate_hz: float, start_pose: Pose):
@@ -368,6 +403,7 @@ def _make_leaf_system():
             self.DeclareVectorOutputPort("leg_edges", 36, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[_EDGES]), {self.xd_ticket()})
             self.DeclareVectorOutputPort("leg_visibility", 6, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[_VALID]), {self.xd_ticket()})
             self.DeclareVectorOutputPort("leg_edge_uncertainty", 12, lambda c, o: o.SetFromVector(c.get_discrete_state(self._state).value()[_UNC]), {self.xd_ticket()})
+            self.DeclareVectorOutputPort("region_of_interest", 4, self._calc_region, {self.xd_ticket()})
             self.frames = 0
 
         def _initial_state(self, X_WE: Pose) -> np.ndarray:
@@ -381,10 +417,23 @@ def _make_leaf_system():
             """Reset the tracker memory and held outputs to the exact edges at X_WE."""
             context.get_mutable_discrete_state(self._state).SetFromVector(self._initial_state(X_WE))
 
+        def _calc_region(self, context, output):
+            _load_tracker_state(self._core, context.get_discrete_state(self._state).value())
+            output.SetFromVector(np.array(self._core.region_of_interest(), float))
+
         def _on_frame(self, context, discrete_state):
             image = self._image.Eval(context)
             _load_tracker_state(self._core, context.get_discrete_state(self._state).value())
-            result = self._core.track(image.data)
+            cam = self._core.camera
+            if (image.width(), image.height()) == (cam.width, cam.height):
+                origin = (0, 0)
+            else:
+                c0, r0, w, h = self._core.region_of_interest()
+                if (image.width(), image.height()) != (w, h):
+                    raise RuntimeError(f"LegEdgeTracker: a {image.width()}x{image.height()} image is neither the full "
+                                       f"image nor the requested region of interest {w}x{h}")
+                origin = (c0, r0)
+            result = self._core.track(image.data, origin)
             discrete_state.get_mutable_vector(self._state).SetFromVector(_tracker_state(self._core, result))
             self.frames += 1
 
