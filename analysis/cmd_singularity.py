@@ -80,8 +80,13 @@ def emit(args, name: str, result: dict, text) -> int:
     return 0
 
 
+# The scan holds every pose at once, about 600 bytes each (measured: 665 MB peak at resolution 10, 10^6
+# poses); resolution 12 (3.0e6 poses) stays under 2 GB on the shared machine, 20 would need 38 GB.
+MAX_RESOLUTION = 12
+
+
 def add_arguments(p):
-    p.add_argument("--resolution", type=int, default=7, help="grid values per axis (default 7: 117 649 poses)")
+    p.add_argument("--resolution", type=int, default=7, help="grid values per axis, at most 12 (default 7: 117 649 poses)")
     add_box_arguments(p)
     p.add_argument("--threshold", type=float, default=0.02,
                    help="inverse-condition threshold for the 'near singular' fraction (default 0.02)")
@@ -98,8 +103,9 @@ def _check(args):
 
     if args.resolution < 1:
         raise ConfigError(f"--resolution must be a positive integer, got {args.resolution}")
-    if args.resolution > 20:
-        raise ConfigError(f"--resolution {args.resolution} gives {args.resolution ** 6:.2e} poses; use at most 20")
+    if args.resolution > MAX_RESOLUTION:
+        raise ConfigError(f"--resolution {args.resolution} gives {args.resolution ** 6:.2e} poses (about "
+                          f"{600e-9 * args.resolution ** 6:.0f} GB of memory); use at most {MAX_RESOLUTION}")
     if not (np.isfinite(args.threshold) and 0 < args.threshold < 1):
         raise ConfigError(f"--threshold must lie in (0, 1), got {args.threshold}")
     if args.slice_resolution < 2:

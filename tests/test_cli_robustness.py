@@ -54,7 +54,7 @@ CASES = [
     # singularity (and the box flags shared with stability)
     "singularity --resolution 0 --out @o",
     "singularity --resolution -3 --out @o",
-    "singularity --resolution 25 --out @o",
+    "singularity --resolution 13 --out @o",
     "singularity --resolution abc --out @o",
     "singularity --threshold nan --out @o",
     "singularity --threshold inf --out @o",
