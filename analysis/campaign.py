@@ -87,7 +87,8 @@ def rep_path(out_dir: Path, rep: int) -> Path:
     return Path(out_dir) / "reps" / f"rep_{rep:06d}.json"
 
 
-def _read_json(path: Path, what: str):
+def read_json_file(path: Path, what: str):
+    """JSON of `path`; a missing or corrupt file is a ConfigError naming it (`what` says which file)."""
     try:
         return json.loads(path.read_text())
     except OSError as exc:
@@ -98,7 +99,7 @@ def _read_json(path: Path, what: str):
 
 def load_repetition(path: Path, rep: int, method: str) -> dict:
     """A repetition file written by a previous run, checked; ConfigError naming the file if corrupt."""
-    data = _read_json(path, "resume file")
+    data = read_json_file(path, "resume file")
     try:
         ok = (data["rep"] == rep and data["method"] == method)
         data["p_CA"] = np.asarray(data["p_CA"], dtype=float).reshape(6, 3)
@@ -117,7 +118,7 @@ def _prepare_dir(out_dir: Path, manifest: dict, reps: int) -> dict[int, dict]:
     """Write or check DIR/campaign.json; return the repetitions already done."""
     path = out_dir / "campaign.json"
     if path.exists():
-        old = _read_json(path, "resume file")
+        old = read_json_file(path, "resume file")
         keys = ("format", "method", "noise_deg", "seed", "path", "configurations", "config")
         if not isinstance(old, dict) or any(old.get(k) != json.loads(json.dumps(manifest[k])) for k in keys):
             raise ConfigError(f"{out_dir} holds a campaign with other settings ({path}); use another --out")

@@ -68,10 +68,10 @@ def check_resume_files(out) -> None:
     file fails in a second with one line, not after the servo runs (analysis.campaign's own checks)."""
     from pathlib import Path
 
-    from analysis.campaign import _read_json, load_repetition
+    from analysis.campaign import read_json_file, load_repetition
 
     for manifest in sorted(Path(out).glob("campaigns/*/campaign.json")):
-        method = _read_json(manifest, "resume file")
+        method = read_json_file(manifest, "resume file")
         method = method.get("method") if isinstance(method, dict) else None
         for rep_file in sorted(manifest.parent.glob("reps/rep_*.json")):
             if rep_file.stem[4:].isdigit():

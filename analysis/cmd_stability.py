@@ -21,7 +21,7 @@ DESCRIPTION = (
 def add_arguments(p):
     from analysis.cmd_singularity import add_box_arguments
 
-    p.add_argument("--calib-error-mm", type=float, default=5.0, help="norm of the error on each ^cA_i, mm (default 5)")
+    p.add_argument("--calib-error-mm", type=float, default=None, help="norm of the error on each ^cA_i, mm (default 5; not with --calibration)")
     p.add_argument("--calibration", metavar="FILE", help="use the ^cA_i of this calibration file as the estimate instead")
     p.add_argument("--noise-deg", type=float, help="image-noise amplitude, deg (default: noise.amplitude_deg of the configuration)")
     p.add_argument("--samples", type=int, default=300, help="workspace poses sampled (default 300)")
@@ -47,6 +47,10 @@ def add_arguments(p):
 def _check(args):
     from models.errors import ConfigError
 
+    if args.calib_error_mm is not None and args.calibration:
+        raise ConfigError("give either --calib-error-mm or --calibration, not both")
+    if args.calib_error_mm is None:
+        args.calib_error_mm = 5.0
     if not (np.isfinite(args.calib_error_mm) and args.calib_error_mm >= 0):
         raise ConfigError(f"--calib-error-mm must be a non-negative number, got {args.calib_error_mm}")
     if args.noise_deg is not None and not (np.isfinite(args.noise_deg) and args.noise_deg >= 0):
@@ -307,7 +311,9 @@ def _text(r):
         f"estimate {np.round(ev[:, 0], 4).tolist()} (max |imag| {np.abs(ev[:, 1]).max():.3g})",
         f"  sampled at {r['sampled_period_s']} s: perfect ln(z)/T {np.round(np.array(r['sampled_rates_perfect_calibration'])[:, 0], 5).tolist()} "
         f"(ideal ln(1 - lambda T)/T = {r['sampled_ideal_rate']:.5f})",
-        f"  linearized loop at the goal unstable from a calibration error of {r['goal_linearization_unstable_from_mm']} mm (worst direction set)",
+        (f"  linearized loop at the goal unstable from a calibration error of {r['goal_linearization_unstable_from_mm']:.1f} mm (worst direction set)"
+         if r["goal_linearization_unstable_from_mm"] is not None else
+         "  linearized loop at the goal stable over the whole scanned range of calibration errors"),
         f"  goal margin (34) {r['goal_margins']['34']:.4f} -> rate bound {r['rate_bound_from_goal_margin_34']:.4f} 1/s; "
         f"trajectory min margins (35) {r['trajectory']['min_margin_35']:.4f}, (36) {r['trajectory']['min_margin_36']:.4f}",
     ]

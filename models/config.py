@@ -115,6 +115,7 @@ def _build(raw: dict[str, dict[str, Any]], source: str) -> Config:
     for key in ("width", "height", "fx", "fy", "rate_hz", "rendered_rate_hz"):
         _positive(raw, "camera", key)
     _positive(raw, "noise", "amplitude_deg", strict=False)
+    _positive(raw, "noise", "seed", strict=False)
     _positive(raw, "controller", "gain")
     for key in ("gain_zero", "gain_inf", "slope_zero"):
         _positive(raw, "controller", key)

@@ -31,7 +31,7 @@ STATUS_SINGULAR = 2.0  # N^T rank-deficient: safe stop
 
 @dataclass(frozen=True)
 class GainSchedule:
-    """Constant lambda of eq. (28), or ViSP's adaptive lambda(||E||) (models.vision_kinematics.adaptive_gain)."""
+    """Constant lambda of eq. (28), or ViSP's adaptive lambda(||E||_inf) (models.vision_kinematics.adaptive_gain)."""
 
     gain: float = 1.0
     adaptive: bool = False
@@ -82,7 +82,7 @@ def servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule) -> ServoS
     E[servoed] = leg_errors(u_C[servoed], u_desired_C[servoed])
     M_T = interaction_matrices_M(u_C[servoed], p_CA[servoed], q[servoed])
     N_T = stack_rows(interaction_matrices_N(M_T, u_desired_C[servoed]))
-    lam = gain(float(np.linalg.norm(E)))
+    lam = gain(float(np.max(np.abs(E))))  # ||E||_inf, as ViSP's vpAdaptiveGain(vpColVector)
     try:
         tau_c = servo_twist(N_T, E[servoed].reshape(-1), lam)
     except KinematicsError:

@@ -103,7 +103,7 @@ def test_gain_scales_the_command_and_adaptive_gain(cfg):
     np.testing.assert_allclose(three, 3.0 * one, rtol=1e-12)
     schedule = GainSchedule(adaptive=True, gain_zero=4.0, gain_inf=1.0, slope_zero=30.0)
     out = run_once(cfg, X, gain=schedule)[2]
-    lam = adaptive_gain(np.linalg.norm(out["servo_error"]), 4.0, 1.0, 30.0)
+    lam = adaptive_gain(np.max(np.abs(out["servo_error"])), 4.0, 1.0, 30.0)
     assert 1.0 < lam < 4.0 and out["servo_status"][2] == pytest.approx(lam)
     np.testing.assert_allclose(out["leg_velocity_command"], lam * one, rtol=1e-12)
 
