@@ -25,8 +25,9 @@ import numpy as np
 
 from models.camera import CameraModel, observe_legs
 from models.hexapod import HexapodGeometry
-from models.lines import axis_from_edges
+from models.lines import axis_from_edges, cylinder_edges, plucker_from_point_direction
 from models.pose import Pose
+from models.so3 import unit
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,9 @@ class TrackerSettings:
     inlier_px: float = 1.5
     max_jump_px: float = 6.0        # fitted line vs prediction, at the segment ends
     roi_margin_px: float = 8.0      # region of interest: beyond band, jump and tube radius
+    acquire_cone_deg: float = 25.0  # a leg never seen is searched within this cone about its start direction
+    acquire_step_deg: float = 1.0   # coarse grid of that search (then refined 5x finer)
+    acquire_min_contrast: float = 40.0  # gray levels, just outside minus just inside, on both edges
 
 
 @dataclass
@@ -154,6 +158,17 @@ def _line_from_two_points(a: np.ndarray, b: np.ndarray, like: np.ndarray) -> np.
     return np.array([n[0], n[1], -n @ a])
 
 
+def _cone_grid(centre: np.ndarray, cone: float, step: float) -> np.ndarray:
+    """Unit vectors within `cone` rad of `centre` on a gnomonic grid of spacing `step` rad (centre included)."""
+    c = unit(centre)
+    t1 = unit(np.cross(c, [1.0, 0.0, 0.0] if abs(c[0]) < 0.9 else [0.0, 1.0, 0.0]))
+    t2 = np.cross(c, t1)
+    k = np.arange(-np.floor(cone / step), np.floor(cone / step) + 1) * step
+    a, b = [x.ravel() for x in np.meshgrid(k, k)]
+    keep = a**2 + b**2 <= cone**2 + 1e-12
+    return unit(c + np.tan(a[keep])[:, None] * t1 + np.tan(b[keep])[:, None] * t2)
+
+
 class LegEdgeTrackerCore:
     """The tracking algorithm on numpy images (no Drake): `reset(X_WE)` then `track(rgb)` per frame."""
 
@@ -163,12 +178,14 @@ class LegEdgeTrackerCore:
         self.settings = settings
         self.p_CA = camera.X_CW.apply(geometry.p_WA)
         self.pix_A = camera.project(self.p_CA)
+        self.start_u_C = None
         self.reset_edges(np.full((6, 2, 3), np.nan), np.zeros(6, bool))
 
     def reset(self, X_WE: Pose) -> None:
         """Initialise from the exact projection of the legs at a known pose (eq. 15-16)."""
         obs = observe_legs(self.geometry, self.camera, X_WE)
         self.reset_edges(obs.edges, obs.visible)
+        self.start_u_C = obs.u_C  # centres of the acquisition cones of the legs not visible yet
 
     def reset_edges(self, edges: np.ndarray, known: np.ndarray) -> None:
         self.last = np.array(edges, dtype=float)        # last good estimate per leg
@@ -193,7 +210,12 @@ class LegEdgeTrackerCore:
             return 0, 0, cam.width, cam.height
         radius = max(abs(cam.line_to_pixels(pred[i, k]) @ [*p, 1.0]) for i in np.flatnonzero(ok) for k in range(2) for p in ends[i])
         widen = radius + s.band_half_width + s.max_jump_px + s.roi_margin_px
-        pts = ends[ok].reshape(-1, 2)
+        pts = [ends[ok].reshape(-1, 2)]
+        for i, centre in self._search_centres().items():
+            cone = _cone_grid(centre, np.deg2rad(s.acquire_cone_deg), np.deg2rad(s.acquire_cone_deg) / 2)
+            pts.append(cam.project(np.vstack([self.p_CA[i], self.p_CA[i] + s.observed_length * cone])))
+        pts = np.concatenate(pts)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
         lo = np.maximum(np.floor(pts.min(0) - widen), 0).astype(int)
         hi = np.minimum(np.ceil(pts.max(0) + widen), [cam.width - 1, cam.height - 1]).astype(int)
         if np.any(hi - lo < 8):
@@ -242,6 +264,16 @@ class LegEdgeTrackerCore:
         valid = np.zeros(6, bool)
         unc = np.zeros((6, 2))
         support = np.zeros((6, 2), int)
+        acquiring, was_known = [], self.known.copy()
+        for i, centre in self._search_centres().items():
+            found = self._acquire(i, centre, gray, origin)
+            if found is not None:
+                pred[i] = found
+                self.known[i] = True
+                acquiring.append(i)
+        if acquiring:
+            ends, _ = self._leg_segments(pred, s.observed_length)
+            _, polys = self._leg_segments(pred, self.geometry.stroke_max)
         for i in range(6):
             if not self.known[i] or not np.all(np.isfinite(ends[i])):
                 continue
@@ -266,8 +298,64 @@ class LegEdgeTrackerCore:
             h2 = self.camera.line_from_pixels(fitted[1])
             edges[i] = [h1, h2]
             valid[i] = True
+        for i in acquiring:
+            self.known[i] = was_known[i] or bool(valid[i])  # acquired only when the regular fit confirms it
         self._update(edges, valid)
         return TrackResult(edges, valid, np.where(valid[:, None], unc, 0.0), support)
+
+    def _search_centres(self) -> dict[int, np.ndarray]:
+        """Legs to search in a cone (acquisition), with the cone's centre direction in C: the legs never
+        seen since the reset (their direction at the reset pose) and the legs already lost at the
+        previous frame (their last estimated direction, eq. 17)."""
+        up_C = self.camera.X_CW.rotate(np.array([0.0, 0.0, 1.0]))
+        centres = {}
+        for i in range(6):
+            if not self.known[i] and self.start_u_C is not None:
+                centres[i] = self.start_u_C[i]
+            elif self.known[i] and not self.fresh[i]:
+                centres[i] = axis_from_edges(self.last[i, 0], self.last[i, 1], self.geometry.leg_radius, sign_reference=up_C)[0]
+        return centres
+
+    def _edge_contrast(self, gray, origin, i: int, u_C: np.ndarray) -> np.ndarray:
+        """Per candidate direction (n, 3) of leg i: the smaller over its two edges (eq. 15-16) of the mean gray
+        level 2 px outside minus 2 px inside, along the trimmed tube; -inf with too few samples in the image."""
+        s, cam = self.settings, self.camera
+        u, h_dir, h = plucker_from_point_direction(np.broadcast_to(self.p_CA[i], u_C.shape), u_C)
+        a = self.pix_A[i]
+        b = cam.project(self.p_CA[i] + s.observed_length * u)
+        axis = a + np.linspace(s.end_trim, 1 - s.end_trim, 16)[:, None, None] * (b - a)  # (16, n, 2)
+        height, width = gray.shape
+        score = np.full(len(u), np.inf)
+        for e in cylinder_edges(u, h_dir, h, self.geometry.leg_radius):
+            l = cam.line_to_pixels(e)  # (n, 3), interior on the negative side
+            foot = axis - (np.sum(axis * l[:, :2], -1) + l[:, 2])[..., None] * l[:, :2]
+            values = []
+            for offset in (2.0, -2.0):
+                q = foot + offset * l[:, :2] - origin
+                inside = (q[..., 0] >= 0) & (q[..., 0] <= width - 1) & (q[..., 1] >= 0) & (q[..., 1] <= height - 1)
+                values.append(np.where(inside, _bilinear(gray, q[..., 0], q[..., 1]), np.nan))
+            diff = values[0] - values[1]
+            enough = np.mean(np.isfinite(diff), axis=0) >= 0.75
+            with np.errstate(invalid="ignore"):
+                contrast = np.where(enough, np.nanmean(np.where(np.isfinite(diff), diff, np.nan), axis=0), -np.inf)
+            score = np.minimum(score, contrast)
+        return score
+
+    def _acquire(self, i: int, centre: np.ndarray, gray, origin):
+        """Edges (2, 3) predicted for leg i at the best-contrast direction of the cone about `centre` (coarse
+        grid, then a 5x finer one around the best), or None when no direction shows a dark tube on a light scene."""
+        s = self.settings
+        best = centre
+        for cone, step in ((s.acquire_cone_deg, s.acquire_step_deg), (s.acquire_step_deg, s.acquire_step_deg / 5)):
+            u = _cone_grid(best, np.deg2rad(cone), np.deg2rad(step))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                score = self._edge_contrast(gray, origin, i, u)
+            k = int(np.argmax(score))
+            if not score[k] >= s.acquire_min_contrast:
+                return None
+            best = u[k]
+        uu, h_dir, h = plucker_from_point_direction(self.p_CA[i], best)
+        return np.stack(cylinder_edges(uu, h_dir, h, self.geometry.leg_radius))
 
     def _fit_edge(self, gray, canny, occluders, l_pred, ends, origin):
         """Fit one edge line near l_pred; None when the support is too weak or the fit jumped.
@@ -414,8 +502,10 @@ def _make_leaf_system():
             return _tracker_state(core, start)
 
         def initialize(self, context, X_WE: Pose) -> None:
-            """Reset the tracker memory and held outputs to the exact edges at X_WE."""
+            """Reset the tracker memory and held outputs to the exact edges at X_WE (and the acquisition
+            cones of the legs not visible there: their directions at X_WE, a parameter of the run)."""
             context.get_mutable_discrete_state(self._state).SetFromVector(self._initial_state(X_WE))
+            self._core.start_u_C = observe_legs(self._core.geometry, self._core.camera, X_WE).u_C
 
         def _calc_region(self, context, output):
             _load_tracker_state(self._core, context.get_discrete_state(self._state).value())

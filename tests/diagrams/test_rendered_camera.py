@@ -165,3 +165,32 @@ def test_losing_every_leg_stops_the_servo(cfg):
     assert np.all(cam.leg_visibility_output.Eval(cam.tracker.GetMyContextFromRoot(context)) == 0.0)
     assert np.all(np.array(commands) == 0.0)
     np.testing.assert_allclose(hexapod.leg_lengths(context), g.stroke_min, atol=1e-5)
+
+
+def test_region_of_interest_camera_renders_the_pixels_of_the_full_image(cfg):
+    """RegionOfInterestCamera (principal point shifted) = the same rectangle of the full RgbdSensor image."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from diagrams.plant import add_actuated_hexapod
+    from diagrams.rendered_camera import add_rendered_leg_camera
+
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    source = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    builder.Connect(source.get_output_port(), hexapod.command_input)
+    cam = add_rendered_leg_camera(builder, hexapod, cfg)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    X = poses(cfg)[1]
+    hexapod.set_initial_pose(context, X)
+    cam.initialize(context, X)
+    region = cam.tracker.GetOutputPort("region_of_interest").Eval(cam.tracker.GetMyContextFromRoot(context)).astype(int)
+    c0, r0, w, h = region
+    assert 0.1 < w * h / (cfg.camera.width * cfg.camera.height) < 0.6
+    crop = np.array(cam.tracker.get_input_port(0).Eval(cam.tracker.GetMyContextFromRoot(context)).data)
+    full = np.array(cam.color_image_output.Eval(cam.sensor.GetMyContextFromRoot(context)).data)
+    assert crop.shape == (h, w, 4)
+    diff = np.abs(crop.astype(int) - full[r0:r0 + h, c0:c0 + w].astype(int))
+    assert np.mean(diff) < 0.5 and np.percentile(diff, 99.9) <= 8  # same pixels (rasterization ties aside)
+    assert cam.region_camera.renders == 1

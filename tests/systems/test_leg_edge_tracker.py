@@ -119,3 +119,63 @@ def test_uncertainty_grows_with_image_noise(cfg, rng):
     assert both.sum() >= 4
     assert np.median(noisy.uncertainty[both]) > 1.3 * np.median(clean.uncertainty[both])
     assert np.all(clean.uncertainty[both] > 0)
+
+
+def test_a_leg_not_seen_at_the_start_is_acquired_later(cfg):
+    """Leg 2 unknown at the start (as if out of view); the platform then moves far beyond the search band."""
+    g = cfg.geometry
+    core = LegEdgeTrackerCore(g, cfg.camera, TrackerSettings(observed_length=LENGTH))
+    core.reset(g.home_pose())
+    known = np.ones(6, bool)
+    known[2] = False
+    core.reset_edges(np.where(known[:, None, None], core.last, np.nan), known)
+    X = moved(g.home_pose(), dz=0.04, angle_deg_=6.0)
+    img, obs = draw_legs(cfg, X)
+    start = observe_legs(g, cfg.camera, g.home_pose())
+    assert np.degrees(np.arccos(start.u_C[2] @ obs.u_C[2])) > 2.0  # far from the start direction
+    res = core.track(img)
+    assert res.valid[2] and core.known[2]
+    assert np.max(angle_deg(res.edges[2], obs.edges[2])) < 0.05
+    assert not res.valid[0]  # a known leg this far from its prediction is lost in that frame...
+    res = core.track(img)  # ...and searched in its cone at the next one, like leg 2
+    assert res.valid.all() and np.mean(angle_deg(res.edges, obs.edges)) < 0.05
+
+
+def test_a_leg_never_shown_stays_invalid_and_unknown(cfg):
+    g = cfg.geometry
+    core = LegEdgeTrackerCore(g, cfg.camera, TrackerSettings(observed_length=LENGTH))
+    core.reset(g.home_pose())
+    known = np.ones(6, bool)
+    known[2] = False
+    core.reset_edges(np.where(known[:, None, None], core.last, np.nan), known)
+    img, _ = draw_legs(cfg, moved(g.home_pose()), skip=(2,))
+    for _ in range(2):
+        res = core.track(img)
+        assert not res.valid[2] and not core.known[2] and np.all(res.edges[2] == 0.0)
+        assert res.valid[[0, 1, 3, 4, 5]].all()
+
+
+def test_region_of_interest_gives_the_full_image_result(cfg):
+    """Tracking the crop core.region_of_interest() (with its origin) = tracking the whole image; the region holds every tube."""
+    g, cam = cfg.geometry, cfg.camera
+    X = moved(g.home_pose())
+    img, obs = draw_legs(cfg, X)
+    cores = []
+    for _ in range(2):
+        core = LegEdgeTrackerCore(g, cam, TrackerSettings(observed_length=LENGTH))
+        core.reset(g.home_pose())
+        cores.append(core)
+    c0, r0, w, h = cores[0].region_of_interest()
+    assert w * h < 0.5 * cam.width * cam.height
+    ends = cam.project(np.concatenate([obs.p_CA, obs.p_CA + LENGTH * obs.u_C]))
+    assert np.all((ends >= [c0 + 10, r0 + 10]) & (ends <= [c0 + w - 10, r0 + h - 10]))
+    full = cores[1].track(img)
+    crop = cores[0].track(img[r0:r0 + h, c0:c0 + w], origin=(c0, r0))
+    assert crop.valid.all() and full.valid.all()
+    assert np.max(angle_deg(crop.edges, full.edges)) < 1e-3
+    # A leg still to acquire widens the region to its search cone; nothing known: the whole image.
+    cores[0].known[2] = False
+    c, r, w2, h2 = cores[0].region_of_interest()
+    assert w2 * h2 > w * h
+    cores[0].known[:] = False
+    assert cores[0].region_of_interest() == (0, 0, cam.width, cam.height)
