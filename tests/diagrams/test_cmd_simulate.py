@@ -11,18 +11,19 @@ from models.config import load_config
 
 def test_outputs_exist_and_parse(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "--duration", "0.4", "--gain", "2", "--out", str(out), "--json"]) == 0
+    # lambda = 1: the leg-speed limit of diagrams/actuation.py binds only for the first 0.24 s.
+    assert main(["simulate", "--duration", "0.8", "--gain", "1", "--out", str(out), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     summary = json.loads((out / "summary.json").read_text())
     assert printed == summary
-    assert summary["gain"] == 2.0 and summary["duration_s"] == 0.4 and summary["noise_deg"] == 0.0
-    assert summary["fitted_decay_rate"] == pytest.approx(-4.0, rel=0.1)
+    assert summary["gain"] == 1.0 and summary["duration_s"] == 0.8 and summary["noise_deg"] == 0.0
+    assert summary["fitted_decay_rate"] == pytest.approx(-2.0, rel=0.1)
     for name in ("leg_errors.png", "joint_velocities.png", "trajectories.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     html = (out / "meshcat_recording.html").read_text()
     assert "<html" in html.lower() and "meshcat" in html.lower()
     with np.load(out / "signals.npz") as signals:
-        assert signals["leg_edges"].shape == (21, 36) and signals["platform_p"].shape == (21, 3)
+        assert signals["leg_edges"].shape == (41, 36) and signals["platform_p"].shape == (41, 3)
 
 
 def test_calibration_file_and_flags(tmp_path, capsys):
