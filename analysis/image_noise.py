@@ -452,3 +452,37 @@ def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = 
             "render_plus_track_ms": _timing(np.array(render_s) + np.array(track_s)),
             "rendered_image_share_mean": float(np.mean(share)),
             "tracked_edges": len(errors), "angle_error_deg_mean": float(np.degrees(np.mean(errors))) if errors else None}
+
+
+def bench_main(argv=None) -> int:
+    """`python -m analysis.image_noise [--frames N] [--full-image] [--out FILE]`: render + tracking per frame."""
+    import argparse
+    import json
+
+    from models.config import load_config
+    from models.io import write_json_atomic
+
+    p = argparse.ArgumentParser(prog="python -m analysis.image_noise",
+                                description="Render + tracking time per frame of the rendered camera (closed-loop systems).")
+    p.add_argument("--frames", type=int, default=30, help="frames along the default scenario's path (default: 30)")
+    p.add_argument("--full-image", action="store_true", help="also time the whole-image render (no region of interest)")
+    p.add_argument("--config", default=None, help="configuration file (default: models/default_config.toml)")
+    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON result to FILE")
+    args = p.parse_args(argv)
+    if args.frames < 1:
+        p.error("--frames must be at least 1")
+    cfg = load_config(args.config)
+    with open("/proc/loadavg") as f:
+        load = f.read().split()[:3]
+    result = {"load_average_before": [float(v) for v in load],
+              "region_of_interest": benchmark_rendered_frames(cfg, args.frames, True)}
+    if args.full_image:
+        result["full_image"] = benchmark_rendered_frames(cfg, args.frames, False)
+    print(json.dumps(result, indent=1))
+    if args.out:
+        write_json_atomic(args.out, result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(bench_main())

@@ -117,7 +117,7 @@ def _robust_line_fit(pts: np.ndarray, l0: np.ndarray, inlier_px: float, iteratio
     x, y = pts[:, 0], pts[:, 1]
     for _ in range(iterations):
         r = x * l[0] + y * l[1] + l[2]
-        mad = np.median(np.abs(r - np.median(r)))
+        mad = _upper_median(np.abs(r - _upper_median(r)))
         c = max(4.685 * 1.4826 * mad, 2.0 * inlier_px)
         w = np.where(np.abs(r) < c, (1 - (r / c) ** 2) ** 2, 0.0)
         sw = w.sum()
@@ -134,6 +134,12 @@ def _robust_line_fit(pts: np.ndarray, l0: np.ndarray, inlier_px: float, iteratio
         l = np.array([n[0], n[1], -(n[0] * mx + n[1] * my)])
     r = x * l[0] + y * l[1] + l[2]
     return l, np.abs(r) < inlier_px
+
+
+def _upper_median(x: np.ndarray) -> float:
+    """The upper median (one partition: ~10x faster than np.median on these small arrays)."""
+    k = len(x) // 2
+    return float(np.partition(x, k)[k])
 
 
 def _inside_convex(poly: np.ndarray, pts: np.ndarray, margin: float) -> np.ndarray:
@@ -222,8 +228,9 @@ class LegEdgeTrackerCore:
             return 0, 0, cam.width, cam.height
         return int(lo[0]), int(lo[1]), int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1)
 
-    def _leg_segments(self, pred: np.ndarray, length: float):
-        """Pixel end points (A_i, A_i + length u_i) and the silhouette quadrilateral of each predicted leg."""
+    def _leg_segments(self, pred: np.ndarray, length: float, poly_length: float | None = None):
+        """Pixel end points (A_i, A_i + length u_i) and the silhouette quadrilateral (up to poly_length,
+        default length) of each predicted leg."""
         up_C = self.camera.X_CW.rotate(np.array([0.0, 0.0, 1.0]))  # legs rise from the base
         ends = np.full((6, 2, 2), np.nan)
         polys = [None] * 6
@@ -231,14 +238,14 @@ class LegEdgeTrackerCore:
             if not self.known[i]:
                 continue
             u, _, _ = axis_from_edges(pred[i, 0], pred[i, 1], self.geometry.leg_radius, sign_reference=up_C)
-            ends[i] = [self.pix_A[i], self.camera.project(self.p_CA[i] + length * u)]
-            if not np.all(np.isfinite(ends[i])):
+            far = self.camera.project(self.p_CA[i] + np.outer([length, poly_length or length], u))
+            ends[i] = [self.pix_A[i], far[0]]
+            if not np.all(np.isfinite(ends[i])) or not np.all(np.isfinite(far[1])):
                 continue
             corners = []
-            for k in range(2):
-                l = _outward_pixel_line(self.camera, pred[i, k])
-                f0, _, _ = _segment_on_line(l, ends[i, 0], ends[i, 1])
-                f1, _, _ = _segment_on_line(l, ends[i, 1], ends[i, 0])
+            for k, l in enumerate(_outward_pixel_line(self.camera, pred[i])):
+                f0, _, _ = _segment_on_line(l, ends[i, 0], far[1])
+                f1, _, _ = _segment_on_line(l, far[1], ends[i, 0])
                 corners += [f0, f1] if k == 0 else [f1, f0]
             polys[i] = np.array(corners)
         return ends, polys
@@ -258,8 +265,7 @@ class LegEdgeTrackerCore:
         gray = gray_u8.astype(np.float32)
         canny = cv2.Canny(gray_u8, s.canny_low, s.canny_high, L2gradient=True)
         pred = self.predicted_edges()
-        ends, _ = self._leg_segments(pred, s.observed_length)
-        _, polys = self._leg_segments(pred, self.geometry.stroke_max)  # occluders: the whole leg
+        ends, polys = self._leg_segments(pred, s.observed_length, self.geometry.stroke_max)  # occluders: the whole leg
         edges = np.zeros((6, 2, 3))
         valid = np.zeros(6, bool)
         unc = np.zeros((6, 2))
@@ -272,8 +278,7 @@ class LegEdgeTrackerCore:
                 self.known[i] = True
                 acquiring.append(i)
         if acquiring:
-            ends, _ = self._leg_segments(pred, s.observed_length)
-            _, polys = self._leg_segments(pred, self.geometry.stroke_max)
+            ends, polys = self._leg_segments(pred, s.observed_length, self.geometry.stroke_max)
         for i in range(6):
             if not self.known[i] or not np.all(np.isfinite(ends[i])):
                 continue
@@ -518,7 +523,7 @@ def _make_leaf_system():
             if (image.width(), image.height()) == (cam.width, cam.height):
                 origin = (0, 0)
             else:
-                c0, r0, w, h = self._core.region_of_interest()
+                c0, r0, w, h = np.round(self.GetOutputPort("region_of_interest").Eval(context)).astype(int)  # cached
                 if (image.width(), image.height()) != (w, h):
                     raise RuntimeError(f"LegEdgeTracker: a {image.width()}x{image.height()} image is neither the full "
                                        f"image nor the requested region of interest {w}x{h}")
