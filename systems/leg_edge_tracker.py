@@ -50,7 +50,8 @@ class TrackerSettings:
     max_jump_px: float = 6.0        # fitted line vs prediction, at the segment ends
     roi_margin_px: float = 8.0      # region of interest: beyond band, jump and tube radius
     acquire_cone_deg: float = 25.0  # a leg never seen is searched within this cone about its start direction
-    acquire_step_deg: float = 1.0   # coarse grid of that search (then refined 5x finer)
+    acquire_step_deg: float = 1.5   # coarse grid of that search (then refined 5x finer)
+    acquire_max_legs: int = 2       # legs searched per frame (in turn): ~5 ms each
     acquire_min_contrast: float = 40.0  # gray levels, just outside minus just inside, on both edges
 
 
@@ -198,6 +199,7 @@ class LegEdgeTrackerCore:
         self.before = self.last.copy()                   # the one before (for the velocity)
         self.known = np.array(known, bool)               # a good estimate exists
         self.fresh = self.known.copy()                   # last frame was good (velocity usable)
+        self.frames = 0                                  # frames tracked (turns of the acquisition search)
 
     def predicted_edges(self) -> np.ndarray:
         """Constant-velocity prediction of h^e (renormalized); the last estimate when a frame was missed."""
@@ -271,7 +273,10 @@ class LegEdgeTrackerCore:
         unc = np.zeros((6, 2))
         support = np.zeros((6, 2), int)
         acquiring, was_known = [], self.known.copy()
-        for i, centre in self._search_centres().items():
+        centres = self._search_centres()
+        turn = sorted(centres, key=lambda i: (i - self.frames) % 6)[: s.acquire_max_legs]
+        self.frames += 1
+        for i, centre in ((i, centres[i]) for i in turn):
             found = self._acquire(i, centre, gray, origin)
             if found is not None:
                 pred[i] = found
@@ -438,16 +443,18 @@ class LegEdgeTrackerCore:
 
 
 # Discrete state layout of LegEdgeTracker: tracker memory, then the held outputs.
-_LAST, _BEFORE, _KNOWN, _FRESH, _EDGES, _VALID, _UNC = (
-    slice(0, 36), slice(36, 72), slice(72, 78), slice(78, 84), slice(84, 120), slice(120, 126), slice(126, 138))
+_LAST, _BEFORE, _KNOWN, _FRESH, _EDGES, _VALID, _UNC, _FRAMES = (
+    slice(0, 36), slice(36, 72), slice(72, 78), slice(78, 84), slice(84, 120), slice(120, 126), slice(126, 138),
+    slice(138, 139))
 
 
 def _tracker_state(core: LegEdgeTrackerCore, result: TrackResult | None) -> np.ndarray:
-    x = np.zeros(138)
+    x = np.zeros(139)
     x[_LAST] = np.nan_to_num(core.last).ravel()
     x[_BEFORE] = np.nan_to_num(core.before).ravel()
     x[_KNOWN] = core.known
     x[_FRESH] = core.fresh
+    x[_FRAMES] = core.frames
     if result is not None:
         x[_EDGES] = result.edges.ravel()
         x[_VALID] = result.valid
@@ -460,6 +467,7 @@ def _load_tracker_state(core: LegEdgeTrackerCore, x: np.ndarray) -> None:
     core.before = x[_BEFORE].reshape(6, 2, 3).copy()
     core.known = x[_KNOWN] > 0.5
     core.fresh = x[_FRESH] > 0.5
+    core.frames = int(x[_FRAMES][0])
 
 
 def _make_leaf_system():

@@ -179,3 +179,19 @@ def test_region_of_interest_gives_the_full_image_result(cfg):
     assert w2 * h2 > w * h
     cores[0].known[:] = False
     assert cores[0].region_of_interest() == (0, 0, cam.width, cam.height)
+
+
+def test_lost_legs_are_searched_in_turn_a_few_per_frame(cfg, tracker, monkeypatch):
+    searched = []
+    original = LegEdgeTrackerCore._acquire
+    monkeypatch.setattr(LegEdgeTrackerCore, "_acquire", lambda self, i, *a: searched.append(i) or original(self, i, *a))
+    blank = np.full((cfg.camera.height, cfg.camera.width, 3), 235, np.uint8)
+    tracker.track(blank)  # every leg lost (searched from the next frame on)
+    assert searched == []
+    per_frame = []
+    for _ in range(3):
+        searched.clear()
+        assert not tracker.track(blank).valid.any()
+        per_frame.append(list(searched))
+    assert all(len(f) == tracker.settings.acquire_max_legs for f in per_frame)
+    assert sorted(sum(per_frame, [])) == list(range(6))
