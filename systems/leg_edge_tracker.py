@@ -274,7 +274,7 @@ class LegEdgeTrackerCore:
         support = np.zeros((6, 2), int)
         acquiring, was_known = [], self.known.copy()
         centres = self._search_centres()
-        turn = sorted(centres, key=lambda i: (i - self.frames) % 6)[: s.acquire_max_legs]
+        turn = sorted(centres, key=lambda i: (i - self.frames * s.acquire_max_legs) % 6)[: s.acquire_max_legs]
         self.frames += 1
         for i, centre in ((i, centres[i]) for i in turn):
             found = self._acquire(i, centre, gray, origin)
