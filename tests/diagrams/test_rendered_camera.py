@@ -194,3 +194,19 @@ def test_region_of_interest_camera_renders_the_pixels_of_the_full_image(cfg):
     diff = np.abs(crop.astype(int) - full[r0:r0 + h, c0:c0 + w].astype(int))
     assert np.mean(diff) < 0.5 and np.percentile(diff, 99.9) <= 8  # same pixels (rasterization ties aside)
     assert cam.region_camera.renders == 1
+
+
+def test_a_leg_unknown_at_the_start_is_acquired_in_rendered_images(cfg, scene):
+    """As if leg 3 were out of view at the start: found by the cone search once the platform moved (VTK image)."""
+    home, mid, _ = poses(cfg)
+    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
+    core.reset(home)  # leg 3's search cone: about its direction at home
+    known = np.ones(6, bool)
+    known[3] = False
+    near = observe_legs(cfg.geometry, cfg.camera, image_noise.small_motion(mid, np.random.default_rng(0))).edges
+    core.reset_edges(np.where(known[:, None, None], near, np.nan), known)  # the others tracked near mid
+    assert np.degrees(np.arccos(core.start_u_C[3] @ observe_legs(cfg.geometry, cfg.camera, mid).u_C[3])) > 2.0
+    res = core.track(scene.render(mid))
+    exact = observe_legs(cfg.geometry, cfg.camera, mid).edges
+    assert res.valid[3] and core.known[3]
+    assert np.max(angle_deg(res.edges[3], exact[3])) < 0.2
