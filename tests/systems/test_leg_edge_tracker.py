@@ -121,14 +121,20 @@ def test_uncertainty_grows_with_image_noise(cfg, rng):
     assert np.all(clean.uncertainty[both] > 0)
 
 
+def core_with_unknown_leg(cfg, leg: int):
+    """A tracker reset at home for which `leg` was never seen (as if out of view at the start)."""
+    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=LENGTH))
+    core.reset(cfg.geometry.home_pose())
+    known = np.ones(6, bool)
+    known[leg] = False
+    core.reset_edges(np.where(known[:, None, None], core.last, np.nan), known)
+    return core
+
+
 def test_a_leg_not_seen_at_the_start_is_acquired_later(cfg):
     """Leg 2 unknown at the start (as if out of view); the platform then moves far beyond the search band."""
     g = cfg.geometry
-    core = LegEdgeTrackerCore(g, cfg.camera, TrackerSettings(observed_length=LENGTH))
-    core.reset(g.home_pose())
-    known = np.ones(6, bool)
-    known[2] = False
-    core.reset_edges(np.where(known[:, None, None], core.last, np.nan), known)
+    core = core_with_unknown_leg(cfg, 2)
     X = moved(g.home_pose(), dz=0.04, angle_deg_=6.0)
     img, obs = draw_legs(cfg, X)
     start = observe_legs(g, cfg.camera, g.home_pose())
@@ -143,11 +149,7 @@ def test_a_leg_not_seen_at_the_start_is_acquired_later(cfg):
 
 def test_a_leg_never_shown_stays_invalid_and_unknown(cfg):
     g = cfg.geometry
-    core = LegEdgeTrackerCore(g, cfg.camera, TrackerSettings(observed_length=LENGTH))
-    core.reset(g.home_pose())
-    known = np.ones(6, bool)
-    known[2] = False
-    core.reset_edges(np.where(known[:, None, None], core.last, np.nan), known)
+    core = core_with_unknown_leg(cfg, 2)
     img, _ = draw_legs(cfg, moved(g.home_pose()), skip=(2,))
     for _ in range(2):
         res = core.track(img)
