@@ -356,7 +356,7 @@ RENDERED_MATCHED_NOISE_DEG = 0.03
 
 
 def calibrate_from_images(cfg, problem, method: str, assumed_noise_deg: float, seed: int, geometric_reps: int,
-                          progress=None, on_frame=None) -> tuple[dict, dict]:
+                          progress=None, on_frame=None, scene=None) -> tuple[dict, dict]:
     """Calibration (eq. 39, or the refined bundle) from rendered images of the extremal configurations.
 
     The images and the tracker are deterministic, so this is ONE repetition; beside it, a campaign of
@@ -367,7 +367,7 @@ def calibrate_from_images(cfg, problem, method: str, assumed_noise_deg: float, s
     from analysis.campaign import run_campaign, summarize
 
     t0 = time.perf_counter()
-    edges, tracked = rendered_extremal_edges(cfg, problem, progress=progress, on_frame=on_frame)
+    edges, tracked = rendered_extremal_edges(cfg, problem, scene=scene, progress=progress, on_frame=on_frame)
     amplitude = float(np.deg2rad(assumed_noise_deg))
     est, bundle_configs = estimate_from_tracked(edges, tracked, problem.q, method, cfg.geometry.leg_radius,
                                                 amplitude, p_WA_design=cfg.geometry.p_WA)

@@ -103,14 +103,15 @@ def write_servo_media(cfg, result, out_dir: str | Path, n_frames: int = 4, gif_f
 
 class TrackedFramesRecorder:
     """on_frame(k, rgba, TrackResult) callback: annotated stills of a few frames (and of the first frame
-    with a lost leg) and a GIF of all frames, e.g. of the calibration's extremal configurations."""
+    with a lost leg) and a GIF of all frames, e.g. of the calibration's extremal configurations.
+    Nothing is written before `finish` (a failed run leaves no partial media)."""
 
     def __init__(self, cfg, out_dir: str | Path, n: int, length: float, labels=None, n_stills: int = 4,
                  gif_scale: float = 0.5, prefix: str = "calibration_frame"):
         self.cfg, self.out_dir, self.length, self.labels = cfg, Path(out_dir), length, labels
         self.stills = set(np.unique(np.linspace(0, n - 1, n_stills).round().astype(int)).tolist())
         self.gif_scale, self.prefix = gif_scale, prefix
-        self.gif, self.written, self._lost_shown = [], [], False
+        self.gif, self.stills_rgb, self._lost_shown = [], {}, False
 
     def __call__(self, k, rgba, result) -> None:
         label = "" if self.labels is None else f" legs at max {self.labels[k]}"
@@ -119,10 +120,11 @@ class TrackedFramesRecorder:
                              f"configuration {k}{label}{' (leg lost)' if lost else ''}")
         if k in self.stills or (lost and not self._lost_shown):
             self._lost_shown |= lost
-            self.written.append(write_png(self.out_dir / f"{self.prefix}_{k:02d}.png", img))
+            self.stills_rgb[k] = img
         self.gif.append(cv2.resize(img, None, fx=self.gif_scale, fy=self.gif_scale, interpolation=cv2.INTER_AREA))
 
     def finish(self, gif_name: str = "calibration_configurations.gif", fps: float = 4.0) -> list[Path]:
+        written = [write_png(self.out_dir / f"{self.prefix}_{k:02d}.png", img) for k, img in sorted(self.stills_rgb.items())]
         if self.gif:
-            self.written.append(write_gif(self.out_dir / gif_name, self.gif, fps, scale=1.0))
-        return self.written
+            written.append(write_gif(self.out_dir / gif_name, self.gif, fps, scale=1.0))
+        return written

@@ -109,7 +109,7 @@ def run_rendered(args, cfg, seed: int) -> int:
     from analysis.campaign import _manifest, _prepare_dir, check_campaign_inputs, rep_path
     from analysis.image_noise import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images, stderr_progress
     from analysis.render_media import TrackedFramesRecorder
-    from diagrams.rendered_camera import observed_cylinder_length
+    from diagrams.posed_legs_scene import PosedLegsScene
     from models.calibration_file import save_calibration
     from models.errors import ConfigError
     from models.io import write_json_atomic
@@ -127,11 +127,14 @@ def run_rendered(args, cfg, seed: int) -> int:
     problem = extremal_configurations(cfg.geometry, cfg.camera)
     out = Path(args.out)
     manifest = _manifest(problem, args.method, noise_deg, seed, cfg.raw, "rendered")
-    _prepare_dir(out, manifest, 0)  # refuses a folder holding another campaign
-    recorder = TrackedFramesRecorder(cfg, out, problem.n, observed_cylinder_length(None, cfg), problem.labels)
+    if (out / "campaign.json").exists():
+        _prepare_dir(out, manifest, 0)  # refuses a folder holding another campaign (writes nothing)
+    scene = PosedLegsScene(cfg)
+    recorder = TrackedFramesRecorder(cfg, out, problem.n, scene.observed_length, problem.labels)
     progress = None if args.quiet else stderr_progress("calibrate rendered: configuration", 8)
     summary, rep = calibrate_from_images(cfg, problem, args.method, noise_deg, seed, geometric_reps,
-                                         progress=progress, on_frame=recorder)
+                                         progress=progress, on_frame=recorder, scene=scene)
+    _prepare_dir(out, manifest, 0)  # only now: a failed run leaves no folder behind
     recorder.finish()
     write_json_atomic(rep_path(out, 0), rep)
     write_json_atomic(out / "summary.json", summary)

@@ -76,3 +76,17 @@ def test_rendered_calibration_writes_the_geometric_outputs_and_frames(tmp_path, 
     # A geometric campaign refuses the rendered folder (other settings) instead of mixing results.
     assert main(["calibrate", "--out", str(out)]) == 2
     assert "other settings" in capsys.readouterr().err
+
+
+def test_a_failed_rendered_calibration_leaves_no_folder(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("pydrake")
+    from analysis import image_noise
+
+    def too_few(*args, **kwargs):
+        raise CalibrationError("eq. (39) is singular for leg 3: tracked in 1 configuration(s) only")
+
+    monkeypatch.setattr(image_noise, "estimate_from_tracked", too_few)
+    out = tmp_path / "cal"
+    assert main(["calibrate", "--camera", "rendered", "--quiet", "--out", str(out)]) == 2
+    assert "leg 3" in capsys.readouterr().err
+    assert not out.exists()
