@@ -78,7 +78,7 @@ def run_chunk(problem: CalibrationProblem, method: str, amplitude_rad: float, se
 # ---------------------------------------------------------------------------------------------
 
 
-def _manifest(problem, method, noise_deg, seed, config_raw, path) -> dict:
+def campaign_manifest(problem, method, noise_deg, seed, config_raw, path) -> dict:
     return {"format": MANIFEST_FORMAT, "method": method, "noise_deg": float(noise_deg), "seed": int(seed), "path": path,
             "configurations": list(problem.labels), "config": config_raw or {}}
 
@@ -114,7 +114,7 @@ def load_repetition(path: Path, rep: int, method: str) -> dict:
     return data
 
 
-def _prepare_dir(out_dir: Path, manifest: dict, reps: int) -> dict[int, dict]:
+def prepare_campaign_dir(out_dir: Path, manifest: dict, reps: int) -> dict[int, dict]:
     """Write or check DIR/campaign.json; return the repetitions already done."""
     path = out_dir / "campaign.json"
     if path.exists():
@@ -256,8 +256,8 @@ def run_campaign(problem: CalibrationProblem, method: str, noise_deg: float, rep
 
 
 def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0, path, cfg):
-    manifest = _manifest(problem, method, noise_deg, seed, config_raw, path)
-    done = {} if out_dir is None else _prepare_dir(out_dir, manifest, reps)
+    manifest = campaign_manifest(problem, method, noise_deg, seed, config_raw, path)
+    done = {} if out_dir is None else prepare_campaign_dir(out_dir, manifest, reps)
     resumed = len(done)
     todo = [r for r in range(reps) if r not in done]
     bar = Progress(reps, f"calibrate {method} {noise_deg:g} deg", progress, start=resumed)

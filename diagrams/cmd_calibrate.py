@@ -53,9 +53,14 @@ def run(args) -> int:
     from analysis.campaign import check_campaign_inputs, run_campaign
     from models.calibration_file import save_calibration
     from models.config import load_config
+    from models.errors import ConfigError
 
     cfg = load_config(args.config)
     seed = cfg.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise ConfigError(f"--seed must be a non-negative integer, got {seed}")
+    if not (args.dask_timeout > 0 and args.dask_timeout != float("inf")):
+        raise ConfigError(f"--dask-timeout must be a positive number of seconds, got {args.dask_timeout}")
     if args.camera == "rendered":
         return run_rendered(args, cfg, seed)
     noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
@@ -106,7 +111,7 @@ def run_rendered(args, cfg, seed: int) -> int:
     from pathlib import Path
 
     from analysis.calibration import extremal_configurations
-    from analysis.campaign import _manifest, _prepare_dir, check_campaign_inputs, rep_path
+    from analysis.campaign import campaign_manifest, prepare_campaign_dir, check_campaign_inputs, rep_path
     from analysis.image_noise import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images, stderr_progress
     from analysis.render_media import TrackedFramesRecorder
     from diagrams.posed_legs_scene import PosedLegsScene
@@ -126,15 +131,15 @@ def run_rendered(args, cfg, seed: int) -> int:
                          "applies to the geometric comparison\n")
     problem = extremal_configurations(cfg.geometry, cfg.camera)
     out = Path(args.out)
-    manifest = _manifest(problem, args.method, noise_deg, seed, cfg.raw, "rendered")
+    manifest = campaign_manifest(problem, args.method, noise_deg, seed, cfg.raw, "rendered")
     if (out / "campaign.json").exists():
-        _prepare_dir(out, manifest, 0)  # refuses a folder holding another campaign (writes nothing)
+        prepare_campaign_dir(out, manifest, 0)  # refuses a folder holding another campaign (writes nothing)
     scene = PosedLegsScene(cfg)
     recorder = TrackedFramesRecorder(cfg, out, problem.n, scene.observed_length, problem.labels)
     progress = None if args.quiet else stderr_progress("calibrate rendered: configuration", 8)
     summary, rep = calibrate_from_images(cfg, problem, args.method, noise_deg, seed, geometric_reps,
                                          progress=progress, on_frame=recorder, scene=scene)
-    _prepare_dir(out, manifest, 0)  # only now: a failed run leaves no folder behind
+    prepare_campaign_dir(out, manifest, 0)  # only now: a failed run leaves no folder behind
     recorder.finish()
     write_json_atomic(rep_path(out, 0), rep)
     write_json_atomic(out / "summary.json", summary)

@@ -45,7 +45,7 @@ def add_arguments(p):
     p.add_argument("--noise-deg", type=float, metavar="DEG", help="edge noise amplitude, Section VI-A (default: config noise.amplitude_deg)")
     p.add_argument("--duration", type=float, metavar="S", help="simulated time (default: config scenario.duration = 10 s)")
     p.add_argument("--gain", type=float, metavar="LAMBDA", help="lambda of eq. (28) (default: config controller.gain)")
-    p.add_argument("--adaptive", action="store_true", help="ViSP-style adaptive gain lambda(||E||) with the config's gain_zero, gain_inf, slope_zero")
+    p.add_argument("--adaptive", action="store_true", help="ViSP-style adaptive gain lambda(||E||_inf) with the config's gain_zero, gain_inf, slope_zero")
     p.add_argument("--legs", metavar="I,J,K", help="servoed legs, at least three (default: config controller.legs)")
     p.add_argument("--no-joint-sensors", action="store_true", help="use q_med instead of the encoders in eq. (27)")
     p.add_argument("--seed", type=int, help="noise seed (default: config noise.seed)")
@@ -60,21 +60,6 @@ def add_arguments(p):
     p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
     p.add_argument("--no-media", action="store_true", help="with --camera rendered: skip the annotated frames and the GIF")
     p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")
-
-
-def check_output_folder(out) -> None:
-    """ConfigError unless `out` is (or can be created as) a writable folder; creates nothing."""
-    import os
-
-    from models.errors import ConfigError
-
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a folder")
-    parent = out
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"--out {out}: cannot write into {parent}")
 
 
 def config_with_overrides(cfg, args):
@@ -125,13 +110,13 @@ def run(args) -> int:
     from models.calibration_file import load_calibration
     from models.config import load_config
     from models.errors import ConfigError
-    from models.io import to_json_text
+    from models.io import check_output_folder, to_json_text
 
     cfg = config_with_overrides(load_config(args.config), args)
     legs = parse_legs(args.legs) if args.legs is not None else None
     p_CA = load_calibration(args.calibration)["p_CA"] if args.calibration else None
     out = Path(args.out)
-    check_output_folder(out)
+    check_output_folder(out)  # models.io: tries to write, so it also holds for root and /proc
 
     from diagrams.closed_loop import (check_run_parameters, check_scenario, resolve_legs, scenario_poses,
                                       simulate_closed_loop)

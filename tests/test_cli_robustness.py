@@ -33,10 +33,6 @@ FIXTURES = {
 }
 
 
-def _fails_in(owner: str, why: str):
-    return pytest.mark.xfail(strict=False, reason=f"{owner}: {why}")
-
-
 CASES = [
     # configuration file (shared by every command; one command each is enough after info)
     "info --config @nope.toml",
@@ -152,9 +148,7 @@ CASES = [
     "simulate --goal-rotation-deg nan,0,0 --out @o",
     "simulate --camera bogus --out @o",
     "simulate --out @afile",
-    pytest.param("simulate --out /proc/legvision/x", marks=_fails_in(
-        "diagrams/cmd_simulate.py", "check_output_folder trusts os.access, which is always true for root: the run "
-        "starts, prints progress and fails when writing")),
+    "simulate --out /proc/legvision/x",
     # calibrate
     "calibrate --method bogus --out @o",
     "calibrate --path bogus --out @o",
@@ -165,10 +159,10 @@ CASES = [
     "calibrate --out @afile",
     "calibrate --out /proc/legvision/x",
     "calibrate --out @camp",
-    pytest.param("calibrate --seed -1 --out @o", marks=_fails_in(
-        "diagrams/cmd_calibrate.py", "negative seed reaches numpy.SeedSequence: traceback, campaign.json left behind")),
-    pytest.param("calibrate --config @negseed.toml --out @o", marks=_fails_in(
-        "diagrams/cmd_calibrate.py", "negative noise.seed reaches numpy.SeedSequence: traceback")),
+    "calibrate --dask-timeout -1 --out @o",
+    "calibrate --dask-timeout nan --out @o",
+    "calibrate --seed -1 --out @o",
+    "calibrate --config @negseed.toml --out @o",
 ]
 
 
