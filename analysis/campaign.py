@@ -20,7 +20,7 @@ import numpy as np
 
 from analysis.calibration import (METHODS, CalibrationProblem, crlb, estimate_linear, estimate_refined,
                                   kinematic_edges, rms_point_error_bound)
-from models.errors import CalibrationError, ConfigError
+from models.errors import ConfigError
 from models.io import write_json_atomic
 
 MANIFEST_FORMAT = "legvision-calibration-campaign/1"

@@ -331,22 +331,11 @@ def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None)
 
 
 def plot_E_sq(results: dict, path) -> None:
-    """E^T E (eq. 20) vs time, log scale, for each run."""
-    import matplotlib
+    """E^T E (eq. 20) vs time, log scale, for each run (rendered images vs geometric camera)."""
+    from diagrams.figures import error_history_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from models.io import save_figure_atomic
-
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
-    for name, r in results.items():
-        ax.semilogy(r.times, np.maximum(r.E_sq, 1e-16), label=f"{name} ({r.summary.get('camera_rate_hz', 0):g} Hz)")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("E^T E")
-    ax.set_title("Servo error: rendered images vs geometric camera")
-    ax.legend()
-    save_figure_atomic(fig, path)
+    labelled = {f"{name} ({r.summary.get('camera_rate_hz', 0):g} Hz)": r for name, r in results.items()}
+    error_history_figure(labelled, path, "Servo error: rendered images vs geometric camera")
 
 
 # Mean-matching amplitude of the Section VI-A model measured on the rendered images (docs/image_loop.md:

@@ -71,15 +71,10 @@ def _figure():
 
 def fig10(runs: dict, path: Path):
     """Fig. 10: E^T E against time for each noise amplitude (calibrated ^cA_i)."""
-    fig, ax = _figure()
-    for noise, result in runs.items():
-        ax.semilogy(result.times, np.maximum(result.E_sq, 1e-30), label=f"{noise:g} deg")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("E^T E")
-    ax.set_title("Fig. 10: robustness to noise (servo with the calibrated cA_i)")
-    ax.legend()
-    ax.grid(True, which="both", alpha=0.3)
-    save_figure_atomic(fig, path)
+    from diagrams.figures import error_history_figure
+
+    error_history_figure({f"{noise:g} deg": r for noise, r in runs.items()}, path,
+                         "Fig. 10: robustness to noise (servo with the calibrated cA_i)")
 
 
 def calibration_error_figure(campaigns: dict, path: Path):

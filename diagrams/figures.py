@@ -105,6 +105,20 @@ def trajectory_figure(result, cfg):
     return fig
 
 
+def error_history_figure(results: dict, path, title: str) -> Path:
+    """E^T E (eq. 20) against time, log scale, one curve per labelled closed-loop result (Fig. 10 style)."""
+    fig = _figure(figsize=(6.4, 4.0))
+    ax = fig.add_subplot(1, 1, 1)
+    for label, result in results.items():
+        ax.semilogy(result.times, np.maximum(result.E_sq, 1e-30), label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("E^T E")
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    return save_figure_atomic(fig, path)
+
+
 def save_figures(result, cfg, out_dir) -> list[Path]:
     """Write the three PNG figures into out_dir (atomically); returns their paths."""
     out_dir = Path(out_dir)

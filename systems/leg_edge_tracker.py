@@ -471,7 +471,7 @@ def _load_tracker_state(core: LegEdgeTrackerCore, x: np.ndarray) -> None:
 
 
 def _make_leaf_system():
-    from pydrake.systems.framework import BasicVector, LeafSystem
+    from pydrake.systems.framework import LeafSystem
     from pydrake.systems.sensors import ImageRgba8U
     from pydrake.common.value import Value
 

@@ -1,9 +1,7 @@
 import numpy as np
 
 from models.camera import CameraModel, look_at, observe_legs
-from models.config import merge_and_validate
 from models.lines import plucker_from_point_direction
-from models.pose import Pose
 
 
 def test_default_camera_pose_and_intrinsics(cfg):

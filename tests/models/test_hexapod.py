@@ -10,7 +10,6 @@ from models.hexapod import (
     leg_lengths,
     table_de_stewart,
 )
-from models.pose import Pose
 from tests.models.helpers import random_reachable_poses
 
 

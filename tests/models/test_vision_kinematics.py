@@ -3,8 +3,6 @@ import numpy as np
 import pytest
 
 from models.hexapod import forward_kinematics, inverse_kinematics, leg_lengths
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
 from models.vision_kinematics import (
     adaptive_gain,
     interaction_matrices_M,

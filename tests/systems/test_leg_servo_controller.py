@@ -3,7 +3,6 @@ import pytest
 
 from models.errors import ConfigError
 from models.hexapod import inverse_kinematics
-from models.pose import Pose
 from models.vision_kinematics import adaptive_gain, platform_twist_from_camera_twist
 from systems.desired_leg_directions import desired_leg_directions
 from systems.leg_servo_controller import (
