@@ -145,6 +145,21 @@ class ClosedLoopDiagram:
     visualizer: object = None  # MeshcatVisualizer or None
 
 
+def show_leg_camera(meshcat, camera, target_W) -> None:
+    """Draw the leg camera (a box along its optical axis) and view the scene from behind its shoulder."""
+    from pydrake.geometry import Box, Rgba
+    from pydrake.math import RigidTransform
+
+    X_WC = camera.X_WC.to_drake()
+    meshcat.SetObject("leg_camera/body", Box(0.06, 0.05, 0.09), Rgba(0.15, 0.35, 0.8, 1.0))
+    meshcat.SetTransform("leg_camera/body", X_WC @ RigidTransform([0.0, 0.0, -0.045]))
+    meshcat.SetObject("leg_camera/lens", Box(0.03, 0.03, 0.02), Rgba(0.05, 0.05, 0.05, 1.0))
+    meshcat.SetTransform("leg_camera/lens", X_WC @ RigidTransform([0.0, 0.0, 0.01]))
+    R = camera.X_WC.R
+    eye = camera.X_WC.p - 0.3 * R[:, 2] + 0.8 * R[:, 0] + np.array([0.0, 0.0, 0.4])
+    meshcat.SetCameraPose(eye, target_W)
+
+
 def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joint_sensors: bool, noise_deg: float,
                       seed: int, camera: str = "geometric", meshcat=None, start: Pose | None = None) -> ClosedLoopDiagram:
     """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired."""
@@ -191,6 +206,7 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joi
 
         visualizer = MeshcatVisualizer.AddToBuilder(builder, hexapod.scene_graph, meshcat,
                                                     MeshcatVisualizerParams(publish_period=1.0 / 30.0))
+        show_leg_camera(meshcat, cfg.camera, np.asarray(cfg.raw["camera"]["target"], dtype=float))
     logged = {**camera_outputs,
               **{name: estimator.GetOutputPort(name) for name in ("leg_directions", "leg_validity")},
               **{name: controller.GetOutputPort(name) for name in
