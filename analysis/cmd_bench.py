@@ -14,6 +14,9 @@ def add_arguments(p):
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds per run (default: config scenario.duration = 10 s)")
     p.add_argument("--repeat", type=int, default=1, metavar="N", help="runs of each benchmark; the fastest is reported (default: %(default)s)")
     p.add_argument("--steps", type=int, default=500, metavar="N", help="calls per LeafSystem timing (default: %(default)s)")
+    p.add_argument("--rendered", type=int, default=0, metavar="FRAMES",
+                   help="also time render + tracking of the rendered camera (issue 7) over FRAMES frames along the "
+                        "default path, region of interest on (about 0.1 s per frame; default: skip)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--out", metavar="FILE", help="also write the results as JSON to FILE")
 
@@ -111,6 +114,8 @@ def run(args) -> int:
         raise ConfigError(f"--duration must be a positive number of seconds, got {duration}")
     if args.repeat < 1 or args.steps < 1:
         raise ConfigError(f"--repeat and --steps must be at least 1, got {args.repeat} and {args.steps}")
+    if args.rendered < 0:
+        raise ConfigError(f"--rendered must be a number of frames >= 0, got {args.rendered}")
     if args.out:
         check_output_file(args.out)
     closed, bare = None, None
@@ -125,6 +130,12 @@ def run(args) -> int:
             bare = b
     sys.stderr.write("bench: LeafSystem control step timings\n")
     steps = time_control_step(cfg, args.steps)
+    rendered = None
+    if args.rendered:
+        from analysis.image_noise import benchmark_rendered_frames
+
+        sys.stderr.write(f"bench: rendered camera, {args.rendered} frames\n")
+        rendered = benchmark_rendered_frames(cfg, frames=args.rendered)
     samples = closed["samples"]
     result = {
         "duration_s": duration,
@@ -140,6 +151,7 @@ def run(args) -> int:
         "closed_loop_final_position_error_mm": closed["final_position_error_mm"],
         "closed_loop_fitted_decay_rate": closed["fitted_decay_rate"],
         "repeat": args.repeat,
+        "rendered_camera": rendered,
     }
     if args.out:
         write_json_atomic(args.out, result)
@@ -153,4 +165,9 @@ def run(args) -> int:
         print(f"per control step: camera {steps['camera_sample_ms']:.3f} ms + estimator {steps['direction_estimate_ms']:.3f} ms "
               f"+ controller {steps['servo_update_ms']:.3f} ms = {steps['control_step_ms']:.3f} ms; "
               f"closed-loop overhead over the bare plant {result['closed_loop_overhead_per_control_step_ms']:.3f} ms")
+        if rendered:
+            t, r, k = rendered["render_plus_track_ms"], rendered["render_ms"], rendered["track_ms"]
+            print(f"rendered camera ({rendered['frames']} frames, {100 * rendered['rendered_image_share_mean']:.0f} % of the "
+                  f"image rendered): render + tracking {t['median']:.1f} ms median ({r['median']:.1f} + {k['median']:.1f}), "
+                  f"p90 {t['p90']:.1f} ms; budget at 15 Hz 66.7 ms")
     return 0
