@@ -122,6 +122,7 @@ CASES = [
     # bench
     "bench --duration 0",
     "bench --duration nan",
+    "bench --rendered -1",
     "bench --duration inf",
     "bench --repeat 0",
     "bench --steps -1",
