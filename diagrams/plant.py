@@ -25,14 +25,23 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from diagrams.actuation import DEFAULT_KD, DEFAULT_KP, DEFAULT_MAX_LEG_SPEED, LegVelocityActuation, set_pd_gains
 from models.errors import KinematicsError
 from models.hexapod import HexapodGeometry, inverse_kinematics, within_stroke
+from models.occlusion import (
+    BASE_DISC_MARGIN,
+    BASE_DISC_OFFSET,
+    BASE_DISC_THICKNESS,
+    PISTON_LENGTH,
+    PISTON_RADIUS_RATIO,
+    PLATFORM_DISC_MARGIN,
+    PLATFORM_DISC_OFFSET,
+    PLATFORM_DISC_THICKNESS,
+    TUBE_LENGTH,
+)
 from models.pose import Pose
 from models.so3 import rotation_from_rotvec
 
-# Visual layout (m) and colours (RGBA). The observed cylinder is the tube: radius leg_radius,
+# Visual layout (m, in models/occlusion.py: the geometric camera's occlusion model uses the same
+# shapes) and colours (RGBA). The observed cylinder is the tube: radius leg_radius,
 # axis through A_i, from A_i towards B_i. Dark tubes stand out against a light background.
-TUBE_LENGTH = 0.30
-PISTON_LENGTH = 0.26
-PISTON_RADIUS_RATIO = 0.55
 TUBE_COLOUR = (0.08, 0.10, 0.16, 1.0)
 PISTON_COLOUR = (0.55, 0.57, 0.60, 1.0)
 BASE_COLOUR = (0.80, 0.82, 0.86, 1.0)  # light: the dark tubes stand out in front of it too
@@ -153,7 +162,8 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
     base = plant.AddRigidBody("base", SpatialInertia.SolidCylinderWithMass(5.0, base_radius, 0.02, [0, 0, 1]))
     plant.WeldFrames(plant.world_frame(), base.body_frame(), RigidTransform())
     plant.RegisterVisualGeometry(
-        base, RigidTransform([0.0, 0.0, -0.012]), Cylinder(base_radius + 0.04, 0.02), "base_disc", np.array(BASE_COLOUR)
+        base, RigidTransform([0.0, 0.0, BASE_DISC_OFFSET]), Cylinder(base_radius + BASE_DISC_MARGIN, BASE_DISC_THICKNESS),
+        "base_disc", np.array(BASE_COLOUR),
     )
 
     # Platform: free body E, mass from the configuration, a thin disc just above the B_i plane.
@@ -163,7 +173,8 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
         "platform", SpatialInertia(mass, np.zeros(3), UnitInertia.SolidCylinder(platform_radius, 0.02, [0, 0, 1]))
     )
     plant.RegisterVisualGeometry(
-        platform, RigidTransform([0.0, 0.0, 0.012]), Cylinder(platform_radius + 0.03, 0.016), "platform_disc",
+        platform, RigidTransform([0.0, 0.0, PLATFORM_DISC_OFFSET]),
+        Cylinder(platform_radius + PLATFORM_DISC_MARGIN, PLATFORM_DISC_THICKNESS), "platform_disc",
         np.array(PLATFORM_COLOUR),
     )
     plant.RegisterVisualGeometry(

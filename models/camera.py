@@ -14,6 +14,7 @@ import numpy as np
 from models.errors import ConfigError
 from models.hexapod import HexapodGeometry, inverse_kinematics
 from models.lines import cylinder_edges, plucker_from_point_direction
+from models.occlusion import DEFAULT_MIN_VISIBLE_FRACTION, edge_visible_fractions
 from models.pose import Pose
 
 
@@ -34,7 +35,11 @@ def look_at(position_W: np.ndarray, target_W: np.ndarray, up_W=(0.0, 0.0, 1.0)) 
 
 @dataclass(frozen=True)
 class CameraModel:
-    """Intrinsics (pixels) and pose X_WC of the camera in the base frame W."""
+    """Intrinsics (pixels) and pose X_WC of the camera in the base frame W.
+
+    model_occlusions: observe_legs also flags legs hidden by the robot itself (models/occlusion.py);
+    min_visible_fraction: the share of each edge that must stay visible then.
+    """
 
     width: int
     height: int
@@ -43,6 +48,8 @@ class CameraModel:
     cx: float
     cy: float
     X_WC: Pose
+    model_occlusions: bool = False
+    min_visible_fraction: float = DEFAULT_MIN_VISIBLE_FRACTION
 
     @property
     def K(self) -> np.ndarray:
@@ -88,12 +95,15 @@ class LegObservation:
     edges: (6, 2, 3) unit normals h^e1, h^e2 of the two edges (eq. 15-16); NaN where not visible.
     visible: (6,) bool.
     u_C, p_CA: true leg directions and attachment points, for reference and tests.
+    visible_fraction: (6, 2) share of each edge not hidden by the robot (models/occlusion.py),
+        NaN for legs already invisible; None when occlusions are not modelled.
     """
 
     edges: np.ndarray
     visible: np.ndarray
     u_C: np.ndarray
     p_CA: np.ndarray
+    visible_fraction: np.ndarray | None = None
 
 
 def observe_legs(
@@ -101,12 +111,17 @@ def observe_legs(
     camera: CameraModel,
     X_WE: Pose,
     min_axis_distance_factor: float = 1.5,
+    model_occlusions: bool | None = None,
+    min_visible_fraction: float | None = None,
 ) -> LegObservation:
     """Exact (noise-free) edges of each leg cylinder seen by `camera` at platform pose X_WE.
 
     A leg is visible when both ends of its observed segment (A_i and B_i) project inside the
     image in front of the camera and its axis stays at more than `min_axis_distance_factor`
-    radii from the optical centre (otherwise eq. 15-16 degenerate).
+    radii from the optical centre (otherwise eq. 15-16 degenerate). With `model_occlusions`
+    (default: camera.model_occlusions), each of its two edges must also keep at least
+    `min_visible_fraction` (default: camera.min_visible_fraction) unhidden by the rest of the
+    robot (models.occlusion.edge_visible_fractions).
     """
     _, u_W = inverse_kinematics(geometry, X_WE)
     X_CW = camera.X_CW
@@ -123,4 +138,11 @@ def observe_legs(
         e1, e2 = cylinder_edges(uu, hd, hh, geometry.leg_radius)
         edges[visible, 0] = e1
         edges[visible, 1] = e2
-    return LegObservation(edges, visible, u_C, p_CA)
+    if not (camera.model_occlusions if model_occlusions is None else model_occlusions):
+        return LegObservation(edges, visible, u_C, p_CA)
+    threshold = camera.min_visible_fraction if min_visible_fraction is None else min_visible_fraction
+    fraction = edge_visible_fractions(geometry, X_CW, X_WE, p_CA, u_C, edges, visible)
+    with np.errstate(invalid="ignore"):
+        visible = visible & np.all(fraction >= threshold, axis=1)
+    edges[~visible] = np.nan
+    return LegObservation(edges, visible, u_C, p_CA, fraction)

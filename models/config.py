@@ -114,6 +114,8 @@ def _build(raw: dict[str, dict[str, Any]], source: str) -> Config:
         raise ConfigError(f"robot.stroke_min ({r['stroke_min']}) must be smaller than robot.stroke_max ({r['stroke_max']})")
     for key in ("width", "height", "fx", "fy", "rate_hz", "rendered_rate_hz"):
         _positive(raw, "camera", key)
+    if not 0.0 < raw["camera"]["min_visible_fraction"] <= 1.0:
+        raise ConfigError(f"camera.min_visible_fraction: must lie in (0, 1], got {raw['camera']['min_visible_fraction']}")
     _positive(raw, "noise", "amplitude_deg", strict=False)
     _positive(raw, "noise", "seed", strict=False)
     _positive(raw, "controller", "gain")
@@ -144,6 +146,8 @@ def _build(raw: dict[str, dict[str, Any]], source: str) -> Config:
         cx=float(c.get("cx", (c["width"] - 1) / 2.0)),
         cy=float(c.get("cy", (c["height"] - 1) / 2.0)),
         X_WC=look_at(c["position"], c["target"]),
+        model_occlusions=bool(c["model_occlusions"]),
+        min_visible_fraction=float(c["min_visible_fraction"]),
     )
     try:
         home = geometry.home_pose()

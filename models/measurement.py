@@ -19,16 +19,20 @@ def measure_leg_edges(
     X_WE: Pose,
     amplitude_rad: float,
     rng: np.random.Generator | None,
+    model_occlusions: bool | None = None,
+    min_visible_fraction: float | None = None,
 ) -> LegObservation:
     """Edges of the six legs at X_WE as measured: eq. (15)-(16) then the noise of Section VI-A.
 
     Noise is drawn for all 12 edges in leg order (edge 1 then edge 2) whether a leg is visible or
     not, so the random stream does not depend on visibility. rng may be None when amplitude is 0.
+    Self-occlusion (models/occlusion.py) as in observe_legs: None takes the camera's setting.
     """
-    obs = observe_legs(geometry, camera, X_WE)
+    obs = observe_legs(geometry, camera, X_WE, model_occlusions=model_occlusions,
+                       min_visible_fraction=min_visible_fraction)
     if amplitude_rad == 0.0:
         return obs
     clean = np.where(np.isnan(obs.edges), 0.0, obs.edges)
     noisy = perturb_unit_vectors(clean, amplitude_rad, rng)
     noisy[~obs.visible] = np.nan
-    return LegObservation(noisy, obs.visible, obs.u_C, obs.p_CA)
+    return LegObservation(noisy, obs.visible, obs.u_C, obs.p_CA, obs.visible_fraction)
