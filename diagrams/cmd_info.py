@@ -44,6 +44,7 @@ def describe(cfg) -> str:
         f"camera: {cam.width}x{cam.height} px, fx {cam.fx}, fy {cam.fy}, principal point ({cam.cx}, {cam.cy})",
         f"  optical centre {c['position']} m looking at {c['target']} m (base frame); rate {c['rate_hz']} Hz "
         f"(rendered {c['rendered_rate_hz']} Hz); legs visible at home: {int(seen.sum())}/6",
+        f"  self-occlusion model: {'on' if cam.model_occlusions else 'off'} (legs need {cam.min_visible_fraction:g} of each edge visible)",
         f"noise: edge unit vectors rotated by a random angle uniform in [0, {n['amplitude_deg']}] deg about a uniform axis; seed {n['seed']}",
         f"controller: lambda {k['gain']}" + (f" adaptive ({k['gain_zero']} -> {k['gain_inf']}, slope {k['slope_zero']})" if k["adaptive"] else " constant")
         + f"; legs {k['legs']}; joint sensors {'used' if k['use_joint_sensors'] else 'not used (q_med)'}",
