@@ -45,10 +45,12 @@ ENCODER_STD_M = 1e-6  # weight of the encoder lengths in the bundle (m): practic
 
 @dataclass(frozen=True)
 class CalibrationProblem:
-    """The assembled, fully visible extremal configurations of one robot and camera.
+    """The assembled extremal configurations of one robot and camera in which at least one leg is seen.
 
     X_WE: platform poses (forward kinematics); q: (n, 6) encoder lengths; labels: which legs are at
-    the upper limit ("010011" = legs 1, 4, 5 long); skipped: [(label, reason)] not used.
+    the upper limit ("010011" = legs 1, 4, 5 long); skipped: [(label, reason)] not used;
+    exact_edges: eq. (15)-(16), zeros for the hidden legs; visible: (n, 6) which (configuration, leg)
+    pairs the camera sees (None: all; eq. 39 is per leg, a hidden leg still leaves the others).
     """
 
     geometry: HexapodGeometry
@@ -58,10 +60,21 @@ class CalibrationProblem:
     labels: tuple
     skipped: tuple = ()
     exact_edges: np.ndarray = field(default=None, repr=False)  # (n, 6, 2, 3)
+    visible: np.ndarray = field(default=None, repr=False)  # (n, 6) bool
 
     @property
     def n(self) -> int:
         return len(self.X_WE)
+
+    @property
+    def seen(self) -> np.ndarray:
+        """(n, 6) visibility mask (all True when `visible` is None)."""
+        return np.ones((self.n, 6), bool) if self.visible is None else np.asarray(self.visible, bool)
+
+    @property
+    def leg_observations(self) -> np.ndarray:
+        """(6,) number of configurations in which each leg is seen."""
+        return self.seen.sum(axis=0)
 
     @property
     def p_CA_true(self) -> np.ndarray:
@@ -100,8 +113,14 @@ def assemble(geometry: HexapodGeometry, q: np.ndarray) -> Pose:
 
 
 def extremal_configurations(geometry: HexapodGeometry, camera: CameraModel) -> CalibrationProblem:
-    """Solve FK for the 64 extremal configurations; keep those assembled with all six legs visible."""
-    poses, qs, labels, skipped, edges = [], [], [], [], []
+    """Solve FK for the 64 extremal configurations; keep those assembled with at least one leg visible.
+
+    Eq. (39) is per leg: a configuration in which leg j is hidden still serves the other legs, so the
+    (configuration, leg) pairs seen are kept in the mask `visible`. Each leg must be seen in
+    configurations with at least two distinct directions (eq. 39's uniqueness condition:
+    rank 3 of its stacked edges), else CalibrationError naming the leg.
+    """
+    poses, qs, labels, skipped, edges, visible = [], [], [], [], [], []
     for label, q in extremal_leg_lengths(geometry):
         try:
             X = assemble(geometry, q)
@@ -109,24 +128,38 @@ def extremal_configurations(geometry: HexapodGeometry, camera: CameraModel) -> C
             skipped.append((label, str(exc)))
             continue
         obs = observe_legs(geometry, camera, X)
-        if not obs.visible.all():
-            skipped.append((label, f"legs {np.flatnonzero(~obs.visible).tolist()} not visible"))
+        if not obs.visible.any():
+            skipped.append((label, "no leg visible"))
             continue
         poses.append(X)
         qs.append(inverse_kinematics(geometry, X)[0])
         labels.append(label)
-        edges.append(obs.edges)
+        edges.append(np.where(obs.visible[:, None, None], obs.edges, 0.0))
+        visible.append(obs.visible)
     if len(poses) < 2:
         raise CalibrationError(f"only {len(poses)} extremal configuration(s) usable; eq. (39) needs two")
+    edges, visible = np.array(edges), np.array(visible, dtype=bool)
+    check_leg_observability(edges, visible)
     return CalibrationProblem(geometry, camera, tuple(poses), np.array(qs), tuple(labels), tuple(skipped),
-                              np.array(edges))
+                              edges, visible)
+
+
+def check_leg_observability(edges: np.ndarray, visible: np.ndarray) -> None:
+    """Eq. (39)'s uniqueness condition per leg: its seen edges (n, 6, 2, 3) must span R^3 (>= 2 distinct directions)."""
+    for i in range(6):
+        H = edges[visible[:, i], i].reshape(-1, 3)
+        if len(H) < 4 or np.linalg.matrix_rank(H) < 3:
+            raise CalibrationError(f"eq. (39) is singular for leg {i}: seen in {int(visible[:, i].sum())} "
+                                   "configuration(s), not in two with distinct directions")
 
 
 def kinematic_edges(problem: CalibrationProblem, amplitude_rad: float, rng: np.random.Generator | None) -> np.ndarray:
     """Measured edges (n, 6, 2, 3) of all configurations, in order, with one generator.
 
     Identical (same draws, same rotations) to calling models.measurement.measure_leg_edges on each
-    configuration in turn with `rng` (all legs are visible), but vectorized.
+    configuration in turn with `rng`, but vectorized: noise is drawn for all 12 edges of every
+    configuration whatever the visibility; hidden edges are marked by zeros (problem.visible False),
+    as the LegCamera outputs them (measure_leg_edges marks them NaN).
     """
     if amplitude_rad == 0.0:
         return problem.exact_edges.copy()
@@ -160,30 +193,40 @@ class CalibrationEstimate:
         return np.sqrt(np.maximum(np.diagonal(self.p_CA_cov, axis1=-2, axis2=-1), 0.0))
 
 
-def estimate_linear_batch(edges: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (39) for every leg: least squares of h^e . A_i = -R over the configurations.
+def estimate_linear_batch(edges: np.ndarray, radius: float, visible: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (39) for every leg: least squares of h^e . A_i = -R over the configurations where it is seen.
 
-    edges: (..., n, 6, 2, 3). Returns p_CA (..., 6, 3) and covariances (..., 6, 3, 3) from the
-    residual variance (no prior on the noise either).
+    edges: (..., n, 6, 2, 3); visible: (..., n, 6) mask of the seen legs (None: all). Returns p_CA
+    (..., 6, 3) and covariances (..., 6, 3, 3) from the residual variance (no prior on the noise either).
     """
+    if visible is not None:
+        edges = np.where(visible[..., None, None], edges, 0.0)  # hidden rows add nothing to eq. (39)
     H = np.moveaxis(edges, -3, -4)  # (..., 6, n, 2, 3)
     H = H.reshape(H.shape[:-3] + (-1, 3))  # (..., 6, 2n, 3)
     HtH = np.einsum("...mk,...ml->...kl", H, H)
     rhs = -radius * H.sum(axis=-2)
     A = np.linalg.solve(HtH, rhs[..., None])[..., 0]
     res = np.einsum("...mk,...k->...m", H, A) + radius
-    dof = H.shape[-2] - 3
+    if visible is None:
+        dof = H.shape[-2] - 3
+    else:
+        rows = np.repeat(np.moveaxis(np.asarray(visible, bool), -2, -1), 2, axis=-1)  # (..., 6, 2n)
+        res = np.where(rows, res, 0.0)
+        dof = 2 * np.sum(visible, axis=-2) - 3
     s2 = np.sum(res**2, axis=-1) / dof
     cov = s2[..., None, None] * np.linalg.inv(HtH)
     return A, cov
 
 
-def estimate_linear(edges: np.ndarray, radius: float) -> CalibrationEstimate:
-    """Eq. (39), one data set: edges (n, 6, 2, 3) -> CalibrationEstimate."""
-    rank = np.linalg.matrix_rank(np.moveaxis(edges, 1, 0).reshape(6, -1, 3))
-    if np.any(rank < 3):
-        raise CalibrationError("eq. (39) is singular: a leg has the same direction in every configuration")
-    A, cov = estimate_linear_batch(edges, radius)
+def estimate_linear(edges: np.ndarray, radius: float, visible: np.ndarray | None = None) -> CalibrationEstimate:
+    """Eq. (39), one data set: edges (n, 6, 2, 3), seen legs visible (n, 6) (None: all) -> CalibrationEstimate."""
+    if visible is None:
+        rank = np.linalg.matrix_rank(np.moveaxis(edges, 1, 0).reshape(6, -1, 3))
+        if np.any(rank < 3):
+            raise CalibrationError("eq. (39) is singular: a leg has the same direction in every configuration")
+    else:
+        check_leg_observability(edges, visible)
+    A, cov = estimate_linear_batch(edges, radius, visible)
     return CalibrationEstimate("linear", A, cov)
 
 
@@ -200,6 +243,23 @@ def tangent_basis(v: np.ndarray) -> np.ndarray:
     return np.stack([t1, t2], axis=-1)
 
 
+def partial_mask(visible) -> np.ndarray | None:
+    """The (n, 6) mask of seen legs, or None when every leg is seen (the full-visibility code path)."""
+    if visible is None:
+        return None
+    visible = np.asarray(visible, bool)
+    return None if visible.all() else visible
+
+
+def _edge_weights(edges, visible):
+    """Tangent bases of the measured edges and a (n, 24) 0/1 weight of the edge residuals (None: all seen)."""
+    if visible is None:
+        return tangent_basis(edges), None
+    safe = np.where(visible[..., None, None], edges, np.array([0.0, 0.0, 1.0]))  # hidden: any unit vector, weight 0
+    weights = np.repeat(visible.astype(float), 4, axis=-1)  # (n, 6 legs x 2 edges x 2 components)
+    return tangent_basis(safe), weights
+
+
 def predicted_edges(p_CA: np.ndarray, u_C: np.ndarray, radius: float) -> np.ndarray:
     """Eq. (15)-(16) for axes through p_CA (..., 3) along u_C (..., 3): edges (..., 2, 3)."""
     u, h_dir, h = plucker_from_point_direction(p_CA, u_C)
@@ -213,8 +273,8 @@ class _BundleModel:
     n_global = 42
     n_local = 6
 
-    def __init__(self, edges, q, radius, sigma, encoder_std=ENCODER_STD_M):
-        self.T = tangent_basis(edges)  # (n, 6, 2, 3, 2)
+    def __init__(self, edges, q, radius, sigma, encoder_std=ENCODER_STD_M, visible=None):
+        self.T, self.seen_weights = _edge_weights(edges, partial_mask(visible))  # (n, 6, 2, 3, 2), (n, 24) or None
         self.q, self.radius = q, radius
         self.w_edge, self.w_enc = 1.0 / sigma, 1.0 / encoder_std
 
@@ -228,6 +288,8 @@ class _BundleModel:
         L = np.linalg.norm(d, axis=-1)
         e = predicted_edges(np.broadcast_to(A, d.shape), d / L[..., None], self.radius)
         r_edge = np.einsum("nkeca,nkec->nkea", self.T, e).reshape(len(R), -1) * self.w_edge
+        if self.seen_weights is not None:
+            r_edge = r_edge * self.seen_weights  # residuals only for the seen legs
         r_enc = (L - self.q - dq) * self.w_enc
         return np.concatenate([r_edge, r_enc], axis=1)
 
@@ -246,14 +308,15 @@ class _PerLegModel:
     n_global = 18
     n_local = 12
 
-    def __init__(self, edges, radius, sigma):
-        self.T = tangent_basis(edges)
+    def __init__(self, edges, radius, sigma, visible=None):
+        self.T, self.seen_weights = _edge_weights(edges, partial_mask(visible))
         self.radius, self.w_edge = radius, 1.0 / sigma
 
     def residual(self, x, U, _unused):
         A = x.reshape(6, 3)
         e = predicted_edges(np.broadcast_to(A, U.shape), U, self.radius)
-        return np.einsum("nkeca,nkec->nkea", self.T, e).reshape(len(U), -1) * self.w_edge
+        r = np.einsum("nkeca,nkec->nkea", self.T, e).reshape(len(U), -1) * self.w_edge
+        return r if self.seen_weights is None else r * self.seen_weights
 
     @staticmethod
     def move_global(x, dx):
@@ -299,6 +362,10 @@ def _schur(U, V, W, fixed, lam=0.0):
     """S = U - sum_j W_j V_j^-1 W_j^T (with Levenberg-Marquardt damping lam) and V^-1."""
     Ud = U + lam * np.diag(np.diag(U))
     Vd = V + lam * np.einsum("nab,ab->nab", V, np.eye(V.shape[-1]))
+    idle = np.diagonal(Vd, axis1=-2, axis2=-1) == 0.0  # local parameters no residual sees (a hidden leg's direction)
+    if idle.any():
+        j, a = np.nonzero(idle)
+        Vd[j, a, a] = 1.0
     Vd[fixed] = np.eye(V.shape[-1])
     Vinv = np.linalg.inv(Vd)
     Vinv[fixed] = 0.0
@@ -357,34 +424,69 @@ def camera_to_base_from_design(p_CA: np.ndarray, p_WA_design: np.ndarray) -> Pos
     return rigid_fit(p_WA_design, p_CA)
 
 
-def _initial_bundle(edges, q, p_CA):
-    """Start of the bundle from the linear A_i: B_ij = A_i + q_ij u_ij (eq. 17), E = C at config 0."""
-    u = direction_from_edges(edges[..., 0, :], edges[..., 1, :])
-    p_CB = p_CA[None] + q[..., None] * u
-    B = p_CB[0]
-    poses = [rigid_fit(B, p_CB[j]) for j in range(len(q))]
+def _initial_bundle(edges, q, p_CA, visible=None):
+    """Start of the bundle from the linear A_i: B_ij = A_i + q_ij u_ij (eq. 17), E = C at config 0.
+
+    With hidden legs (visible (n, 6)): B_i from config 0 where seen, else carried from the first
+    configuration seeing leg i and three known points; a pose from its seen known points (>= 3),
+    else the previous configuration's (Gray order: one leg moved).
+    """
+    if visible is None:
+        u = direction_from_edges(edges[..., 0, :], edges[..., 1, :])
+        p_CB = p_CA[None] + q[..., None] * u
+        B = p_CB[0]
+        poses = [rigid_fit(B, p_CB[j]) for j in range(len(q))]
+    else:
+        B, poses = _initial_bundle_partial(edges, q, p_CA, visible)
     R = np.stack([X.R for X in poses])
     t = np.stack([X.p for X in poses])
     R[0], t[0] = np.eye(3), np.zeros(3)
     return np.concatenate([p_CA.ravel(), B.ravel(), np.zeros(6)]), R, t
 
 
+def _initial_bundle_partial(edges, q, p_CA, visible):
+    """B (6, 3) in E = C at config 0 and initial poses X_CE_j (list of Pose) from the seen legs only."""
+    u = direction_from_edges(edges[..., 0, :], edges[..., 1, :])
+    p_CB = p_CA[None] + q[..., None] * np.where(visible[..., None], u, 0.0)
+    B = np.zeros((6, 3))
+    known = visible[0].copy()
+    B[known] = p_CB[0, known]
+    for j in range(1, len(q)):  # carry the B_i hidden at config 0 through configurations seeing them
+        common = visible[j] & known
+        new = visible[j] & ~known
+        if new.any() and common.sum() >= 3:
+            X = rigid_fit(B[common], p_CB[j, common])
+            B[new] = X.inverse().apply(p_CB[j, new])
+            known |= new
+    if not known.all():
+        raise CalibrationError(f"cannot start the bundle: legs {np.flatnonzero(~known).tolist()} never seen "
+                               "beside three legs of known platform points")
+    poses = [Pose(np.eye(3), np.zeros(3))]
+    for j in range(1, len(q)):
+        seen = visible[j]
+        poses.append(rigid_fit(B[seen], p_CB[j, seen]) if seen.sum() >= 3 else poses[-1])
+    return B, poses
+
+
 def estimate_refined(edges: np.ndarray, q: np.ndarray, radius: float, amplitude_rad: float,
                      initial: CalibrationEstimate | None = None, p_WA_design: np.ndarray | None = None,
-                     max_iterations: int = 50) -> CalibrationEstimate:
+                     max_iterations: int = 50, visible: np.ndarray | None = None) -> CalibrationEstimate:
     """Maximum-likelihood bundle adjustment (see the module docstring), started from eq. (39).
 
-    edges (n, 6, 2, 3), q (n, 6) encoder lengths. The covariance is (J^T J)^-1 of the weighted
+    edges (n, 6, 2, 3), q (n, 6) encoder lengths, visible (n, 6) seen legs (None: all): edge
+    residuals only for the seen legs, the six encoder lengths and a platform pose for every
+    configuration (gauge: E = C at configuration 0). The covariance is (J^T J)^-1 of the weighted
     problem scaled by the a-posteriori variance factor.
     """
-    initial = initial or estimate_linear(edges, radius)
+    mask = partial_mask(visible)
+    initial = initial or estimate_linear(edges, radius, mask)
     sigma = max(noise_sigma(amplitude_rad), 1e-9)
-    model = _BundleModel(edges, q, radius, sigma)
-    x, R, t = _initial_bundle(edges, q, initial.p_CA)
+    model = _BundleModel(edges, q, radius, sigma, visible=mask)
+    x, R, t = _initial_bundle(edges, q, initial.p_CA, mask)
     fixed = np.zeros(len(q), dtype=bool)
     fixed[0] = True
     x, R, t, cost, iterations, S = _levenberg_marquardt(model, x, R, t, fixed, max_iterations)
-    n_res = edges.shape[0] * 30
+    n_res = edges.shape[0] * 30 if mask is None else 4 * int(mask.sum()) + 6 * edges.shape[0]
     dof = n_res - (model.n_global + model.n_local * (len(q) - 1))
     factor = cost / dof
     A, B, dq = model.unpack(x)
@@ -396,11 +498,11 @@ def estimate_refined(edges: np.ndarray, q: np.ndarray, radius: float, amplitude_
     return CalibrationEstimate("refined", A.copy(), _global_covariance(S) * factor, extra)
 
 
-def estimate(method: str, edges, q, radius, amplitude_rad, p_WA_design=None) -> CalibrationEstimate:
+def estimate(method: str, edges, q, radius, amplitude_rad, p_WA_design=None, visible=None) -> CalibrationEstimate:
     if method == "linear":
-        return estimate_linear(edges, radius)
+        return estimate_linear(edges, radius, visible)
     if method == "refined":
-        return estimate_refined(edges, q, radius, amplitude_rad, p_WA_design=p_WA_design)
+        return estimate_refined(edges, q, radius, amplitude_rad, p_WA_design=p_WA_design, visible=visible)
     raise CalibrationError(f"unknown calibration method {method!r} (known: {', '.join(METHODS)})")
 
 
@@ -421,7 +523,7 @@ def crlb_refined(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarra
     rel = [X @ X_CE[0].inverse() for X in X_CE]
     R = np.stack([X.R for X in rel])
     t = np.stack([X.p for X in rel])
-    model = _BundleModel(problem.exact_edges, problem.q, g.leg_radius, noise_sigma(amplitude_rad))
+    model = _BundleModel(problem.exact_edges, problem.q, g.leg_radius, noise_sigma(amplitude_rad), visible=problem.visible)
     x = np.concatenate([p_CA.ravel(), B.ravel(), np.zeros(6)])
     fixed = np.zeros(problem.n, dtype=bool)
     fixed[0] = True
@@ -436,7 +538,7 @@ def crlb_linear(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarray
     """CRLB (6, 3, 3) of ^cA_i when each leg's direction is free in each configuration (eq. 37-39 model)."""
     if amplitude_rad == 0.0:
         return np.zeros((6, 3, 3))
-    model = _PerLegModel(problem.exact_edges, problem.geometry.leg_radius, noise_sigma(amplitude_rad))
+    model = _PerLegModel(problem.exact_edges, problem.geometry.leg_radius, noise_sigma(amplitude_rad), problem.visible)
     U_C = np.stack([problem.camera.X_CW.rotate(inverse_kinematics(problem.geometry, X)[1]) for X in problem.X_WE])
     x = problem.p_CA_true.ravel()
     fixed = np.zeros(problem.n, dtype=bool)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.calibration import (METHODS, CalibrationProblem, crlb, estimate_linear, estimate_refined,
-                                  kinematic_edges, rms_point_error_bound)
+                                  kinematic_edges, partial_mask, rms_point_error_bound)
 from models.errors import ConfigError
 from models.io import write_json_atomic
 
@@ -54,9 +54,10 @@ def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: floa
     else:
         edges = kinematic_edges(problem, amplitude_rad, repetition_rng(seed, rep))
     g = problem.geometry
-    est = estimate_linear(edges, g.leg_radius)
+    visible = partial_mask(problem.visible)  # eq. (39) per leg: only the (configuration, leg) pairs seen
+    est = estimate_linear(edges, g.leg_radius, visible)
     if method == "refined":
-        est = estimate_refined(edges, q, g.leg_radius, amplitude_rad, initial=est, p_WA_design=g.p_WA)
+        est = estimate_refined(edges, q, g.leg_radius, amplitude_rad, initial=est, p_WA_design=g.p_WA, visible=visible)
     err = est.p_CA - problem.p_CA_true
     result = {"rep": rep, "method": method, "p_CA": est.p_CA, "p_CA_std": est.p_CA_std,
               "point_error_m": np.linalg.norm(err, axis=1), "max_component_error_m": float(np.max(np.abs(err)))}
@@ -294,6 +295,7 @@ def summarize(problem: CalibrationProblem, method: str, noise_deg: float, seed: 
         "reps": len(results),
         "seed": int(seed),
         "configurations_used": problem.n,
+        "leg_observations_used": problem.leg_observations.tolist(),
         "configurations_skipped": [{"legs_at_max": lab, "reason": why} for lab, why in problem.skipped],
         "median_point_error_mm": 1e3 * float(np.median(point)),
         "median_max_component_error_mm": 1e3 * float(np.median(maxc)),

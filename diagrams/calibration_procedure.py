@@ -51,8 +51,9 @@ def record_extremal_edges(cfg, problem: CalibrationProblem, noise_deg: float, se
                           progress: bool = False, dwell_s: float = DWELL_S):
     """Drive the plant through problem's configurations; return (edges (n,6,2,3), q (n,6), X_WE list).
 
-    The camera is a LegCamera with `noise_deg` and `seed`, sampled at 1/dwell_s.
-    Raises VisibilityError if a leg is not visible when its configuration is recorded.
+    The camera is a LegCamera with `noise_deg` and `seed`, sampled at 1/dwell_s; its edges are zeros
+    for hidden legs, as kinematic_edges marks them. Raises VisibilityError if a leg that the problem's
+    mask (problem.seen) expects visible is not visible when its configuration is recorded.
     """
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
@@ -80,14 +81,16 @@ def record_extremal_edges(cfg, problem: CalibrationProblem, noise_deg: float, se
     cam_ctx = camera.GetMyContextFromRoot(root)
     enc_ctx = encoders.GetMyContextFromRoot(root)
     edges, q, poses = [], [], []
+    expected = problem.seen
     t0 = time.perf_counter()
     for k in range(problem.n):
         simulator.AdvanceTo(k * dwell_s + SETTLE_READ_S)
         visible = vis_port.Eval(cam_ctx) > 0.5
-        if not visible.all():
-            raise VisibilityError(f"configuration {problem.labels[k]}: legs {np.flatnonzero(~visible).tolist()} "
+        missing = expected[k] & ~visible
+        if missing.any():
+            raise VisibilityError(f"configuration {problem.labels[k]}: legs {np.flatnonzero(missing).tolist()} "
                                   "not visible when recorded")
-        edges.append(edges_port.Eval(cam_ctx).reshape(6, 2, 3).copy())
+        edges.append(np.where(expected[k][:, None, None], edges_port.Eval(cam_ctx).reshape(6, 2, 3), 0.0))
         q.append(encoders.get_output_port().Eval(enc_ctx).copy())
         poses.append(hexapod.platform_pose(root))
         if progress:
