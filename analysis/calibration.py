@@ -71,6 +71,13 @@ class CalibrationProblem:
         """(n, 6) visibility mask (all True when `visible` is None)."""
         return np.ones((self.n, 6), bool) if self.visible is None else np.asarray(self.visible, bool)
 
+    def subset(self, rows) -> "CalibrationProblem":
+        """The problem restricted to configurations `rows` (a slice, indices or a boolean mask), in order."""
+        idx = np.arange(self.n)[rows]
+        pick = lambda seq: tuple(seq[k] for k in idx)  # noqa: E731
+        return CalibrationProblem(self.geometry, self.camera, pick(self.X_WE), self.q[idx], pick(self.labels),
+                                  self.skipped, self.exact_edges[idx], None if self.visible is None else self.visible[idx])
+
     @property
     def leg_observations(self) -> np.ndarray:
         """(6,) number of configurations in which each leg is seen."""

@@ -270,7 +270,7 @@ def rendered_calibration(cfg, rng, amplitude_deg: float, repetitions: int = 50, 
     A leg lost in a configuration has zero edges there, which drop out of its least squares
     (they add nothing to H^T H nor to the right-hand side of eq. 39).
     """
-    from analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges
+    from analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges, partial_mask
 
     problem = extremal_configurations(cfg.geometry, cfg.camera)
     edges, tracked = rendered_extremal_edges(cfg, problem, scene, progress)
@@ -281,7 +281,8 @@ def rendered_calibration(cfg, rng, amplitude_deg: float, repetitions: int = 50, 
     geo = []
     for _ in range(repetitions):
         e = kinematic_edges(problem, np.deg2rad(amplitude_deg), rng)
-        geo.append(1e3 * np.linalg.norm(estimate_linear_batch(e, cfg.geometry.leg_radius)[0] - problem.p_CA_true, axis=1))
+        seen = partial_mask(problem.visible)  # geometric camera with self-occlusion: its hidden legs left out
+        geo.append(1e3 * np.linalg.norm(estimate_linear_batch(e, cfg.geometry.leg_radius, seen)[0] - problem.p_CA_true, axis=1))
     geo = np.array(geo)
     return {
         "configurations": problem.n,

@@ -89,6 +89,9 @@ def _report(args, s: dict, problem) -> None:
         camera = "rendered images, one deterministic repetition" if args.camera == "rendered" else f"{s['reps']} repetition(s)"
         print(f"{s['method']} calibration, noise {s['noise_deg']:g} deg, {camera}, "
               f"{s['configurations_used']} configurations ({len(s['configurations_skipped'])} skipped), {args.path} path")
+        if min(s["leg_observations_used"]) < s["configurations_used"]:
+            print(f"  legs seen in {s['leg_observations_used']} of the {s['configurations_used']} configurations "
+                  "(eq. 39 per leg: a hidden leg leaves the others)")
         print(f"  median point error {s['median_point_error_mm']:.3f} mm, RMS {s['rms_point_error_mm']:.3f} mm "
               f"(CRLB {s['crlb_rms_point_error_mm']:.3f} mm)")
         print(f"  largest component error: median over repetitions {s['median_max_component_error_mm']:.3f} mm, "

@@ -199,10 +199,8 @@ def test_linear_crlb_of_a_leg_uses_only_the_configurations_seeing_it(partial):
     amp = np.deg2rad(0.05)
     bound = cal.crlb_linear(partial, amp)
     for i in (2, 5):  # the legs hidden most often
-        rows = partial.seen[:, i]
-        sub = dataclasses.replace(partial, X_WE=tuple(np.array(partial.X_WE, dtype=object)[rows]), q=partial.q[rows],
-                                  labels=tuple(np.array(partial.labels)[rows]), exact_edges=partial.exact_edges[rows],
-                                  visible=partial.seen[rows])
+        sub = partial.subset(partial.seen[:, i])
+        assert sub.n == partial.leg_observations[i] and sub.seen[:, i].all()
         np.testing.assert_allclose(cal.crlb_linear(sub, amp)[i], bound[i], rtol=1e-6)
 
 

@@ -11,8 +11,7 @@ from diagrams.calibration_procedure import ExtremalLegCommand, record_extremal_e
 @pytest.fixture(scope="module")
 def few(cfg):
     """The first 8 extremal configurations (Gray order): a short drive for a fast test."""
-    p = cal.extremal_configurations(cfg.geometry, cfg.camera)
-    return dataclasses.replace(p, X_WE=p.X_WE[:8], q=p.q[:8], labels=p.labels[:8], exact_edges=p.exact_edges[:8])
+    return cal.extremal_configurations(cfg.geometry, cfg.camera).subset(slice(0, 8))
 
 
 def test_schedule_commands_each_configuration_towards_its_stroke_limits():
@@ -39,4 +38,21 @@ def test_diagram_and_kinematic_paths_give_the_same_edges(cfg, few):
 def test_diagram_path_noise_free_calibration(cfg, few):
     edges, q, _ = record_extremal_edges(cfg, few, 0.0, 0)
     est = cal.estimate_linear(edges, cfg.geometry.leg_radius)
+    assert np.abs(est.p_CA - few.p_CA_true).max() < 2e-4
+
+
+def test_diagram_path_with_hidden_legs_matches_the_kinematic_path(cfg):
+    """Self-occlusion on: the first 8 configurations hide legs 2 and 5 in some of them; the LegCamera's
+    zeros and the kinematic path's marks agree, the seen edges are the same draw, and eq. (39) uses them."""
+    occluded = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, model_occlusions=True))
+    few = cal.extremal_configurations(occluded.geometry, occluded.camera).subset(slice(0, 8))
+    assert not few.seen.all()
+    amp_deg, seed = 0.05, 5
+    edges, q, _ = record_extremal_edges(occluded, few, amp_deg, seed)
+    kinematic = cal.kinematic_edges(few, np.deg2rad(amp_deg), np.random.default_rng(seed))
+    noise = np.abs(kinematic - few.exact_edges).max()
+    assert np.all(edges[~few.seen] == 0.0) and np.all(kinematic[~few.seen] == 0.0)
+    assert np.abs(edges - kinematic).max() < 0.1 * noise
+    exact, _, _ = record_extremal_edges(occluded, few, 0.0, 0)
+    est = cal.estimate_linear(exact, cfg.geometry.leg_radius, few.seen)
     assert np.abs(est.p_CA - few.p_CA_true).max() < 2e-4
