@@ -150,6 +150,7 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
         "B": b,
         "C": {f"{m}_{n:g}deg": {k: v for k, v in s.items() if k != "first_p_CA"} for (m, n), s in campaigns.items()},
         "configurations_used": problem.n,
+        "leg_observations_used": [int(k) for k in problem.leg_observations],
         "configurations_skipped": [list(s) for s in problem.skipped],
         "D": {f"{n:g}deg": row for n, row in d.items()},
         "wall_time_s": time.perf_counter() - t0,
@@ -198,8 +199,9 @@ def report_markdown(cfg, data, campaigns, d) -> str:
         "",
         "## C. Calibration validation (64 extremal configurations, 0.05 deg)",
         "",
-        f"{data['configurations_used']} of the 64 extremal configurations were assembled with all six legs visible "
-        f"({len(data['configurations_skipped'])} skipped).",
+        f"{data['configurations_used']} of the 64 extremal configurations were assembled and seen "
+        f"({len(data['configurations_skipped'])} skipped); each leg was seen in "
+        f"{', '.join(str(k) for k in data['leg_observations_used'])} of them.",
         "",
         "| quantity | paper | ours (linear, eq. 39) |",
         "| --- | --- | --- |",
