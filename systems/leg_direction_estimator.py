@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from models.camera import CameraModel
 from models.hexapod import HexapodGeometry
@@ -61,18 +62,23 @@ class LegDirectionEstimator(LeafSystem):
         self._edges_port = self.DeclareVectorInputPort("leg_edges", 36)
         self._visibility_port = self.DeclareVectorInputPort("leg_visibility", 6)
         inputs = {self._edges_port.ticket(), self._visibility_port.ticket()}
-        self._memo = (None, None)  # (inputs, (e1, e2, u, valid)): the outputs share one computation
-        self.DeclareVectorOutputPort("leg_directions", 18, self._calc_directions, prerequisites_of_calc=inputs)
-        self.DeclareVectorOutputPort("leg_validity", 6, self._calc_validity, prerequisites_of_calc=inputs)
-        self.DeclareVectorOutputPort("leg_axes", 42, self._calc_axes, prerequisites_of_calc=inputs)
+        # The outputs share one computation, cached in the context: (e1, e2, u, valid).
+        self._estimate_cache = self.DeclareCacheEntry(
+            "leg_direction_estimate", ValueProducer(allocate=lambda: AbstractValue.Make(()), calc=self._calc_estimate),
+            prerequisites_of_calc=inputs)
+        cached = {self._estimate_cache.ticket()}
+        self.DeclareVectorOutputPort("leg_directions", 18, self._calc_directions, prerequisites_of_calc=cached)
+        self.DeclareVectorOutputPort("leg_validity", 6, self._calc_validity, prerequisites_of_calc=cached)
+        self.DeclareVectorOutputPort("leg_axes", 42, self._calc_axes, prerequisites_of_calc=cached)
+
+    def _calc_estimate(self, context, value):
+        edges = self._edges_port.Eval(context).reshape(6, 2, 3)
+        e1, e2 = edges[:, 0], edges[:, 1]
+        visible = self._visibility_port.Eval(context) > 0.5
+        value.set_value((e1, e2, *estimate_leg_directions(e1, e2, visible, self._up_C)))
 
     def _estimate(self, context):
-        key = np.concatenate([self._edges_port.Eval(context), self._visibility_port.Eval(context)])
-        if self._memo[0] is None or not np.array_equal(key, self._memo[0]):
-            edges = key[:36].reshape(6, 2, 3)
-            e1, e2 = edges[:, 0], edges[:, 1]
-            self._memo = (key, (e1, e2, *estimate_leg_directions(e1, e2, key[36:] > 0.5, self._up_C)))
-        return self._memo[1]
+        return self._estimate_cache.Eval(context)
 
     def _calc_directions(self, context, output):
         output.SetFromVector(self._estimate(context)[2].reshape(18))

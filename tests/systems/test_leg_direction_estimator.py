@@ -57,3 +57,19 @@ def test_outputs_follow_input_changes(cfg):
         obs = observe_legs(cfg.geometry, cfg.camera, near_goal_pose(cfg, fraction))
         set_vector_inputs(est, context, leg_edges=obs.edges, leg_visibility=np.ones(6))
         np.testing.assert_allclose(est.GetOutputPort("leg_directions").Eval(context).reshape(6, 3), obs.u_C, atol=1e-12)
+
+
+def test_two_contexts_keep_their_own_estimates(cfg):
+    """The shared estimate lives in each context's cache, not on the system: interleaved contexts do not mix."""
+    est = LegDirectionEstimator(cfg.geometry, cfg.camera)
+    contexts, truths = [], []
+    for fraction in (0.0, 1.0):
+        obs = observe_legs(cfg.geometry, cfg.camera, near_goal_pose(cfg, fraction))
+        context = est.CreateDefaultContext()
+        set_vector_inputs(est, context, leg_edges=obs.edges, leg_visibility=np.ones(6))
+        contexts.append(context)
+        truths.append(obs.u_C)
+    assert not np.allclose(truths[0], truths[1], atol=1e-3)
+    for context, u_C in [*zip(contexts, truths), *zip(contexts[::-1], truths[::-1])]:
+        np.testing.assert_allclose(est.GetOutputPort("leg_directions").Eval(context).reshape(6, 3), u_C, atol=1e-12)
+        np.testing.assert_array_equal(est.GetOutputPort("leg_validity").Eval(context), np.ones(6))
