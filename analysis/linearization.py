@@ -20,18 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.stability import stacked_N_T
 from models.camera import CameraModel
 from models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
 from models.pose import Pose
 from models.so3 import rotation_from_rotvec, rotvec_from_rotation
-from models.vision_kinematics import (
-    inverse_differential_kinematics,
-    leg_errors,
-    servo_twist,
-    stack_rows,
-    interaction_matrices_M,
-    interaction_matrices_N,
-)
+from models.vision_kinematics import inverse_differential_kinematics, leg_errors, servo_twist
 
 
 @dataclass(frozen=True)
@@ -67,8 +61,7 @@ class ServoLoop:
         _, u_d, _ = self._legs_C(self.goal)
         p_hat = p_CA if self.p_CA_hat is None else self.p_CA_hat
         q_hat = q if self.use_joint_sensors else np.full(6, self.geometry.q_median)
-        M_T = interaction_matrices_M(u_C[legs], p_hat[legs], q_hat[legs])
-        N_T = stack_rows(interaction_matrices_N(M_T, u_d[legs]))
+        N_T = stacked_N_T(u_C, p_hat, q_hat, u_d, legs)
         E = leg_errors(u_C[legs], u_d[legs]).reshape(-1)
         tau_c = servo_twist(N_T, E, self.gain)
         return inverse_differential_kinematics(u_C, p_hat) @ tau_c
