@@ -142,8 +142,6 @@ class ActuatedHexapod:
         return float(np.max(np.linalg.norm(tips - p_WB, axis=1)))
 
 
-
-
 def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD):
     """Add the discrete SAP MultibodyPlant of the hexapod (finalized) and its SceneGraph.
 
@@ -253,7 +251,7 @@ def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAU
     plant, scene_graph, parts = build_hexapod_plant(builder, cfg, kp, kd)
     time_step = float(cfg.raw["simulation"]["time_step"])
     actuation = builder.AddNamedSystem("leg_velocity_actuation", LegVelocityActuation(cfg.geometry, time_step, max_leg_speed))
-    builder.Connect(actuation.GetOutputPort("desired_state"), plant.get_desired_state_input_port(_model_instance(plant, parts)))
+    builder.Connect(actuation.GetOutputPort("desired_state"), plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
     encoders = builder.AddNamedSystem("leg_encoders", LegEncoders(plant, parts["prismatic_joints"]))
     builder.Connect(plant.get_state_output_port(), encoders.get_input_port(0))
     return ActuatedHexapod(
@@ -271,10 +269,6 @@ def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAU
         pistons=parts["pistons"],
         R_WF=parts["R_WF"],
     )
-
-
-def _model_instance(plant, parts):
-    return parts["prismatic_joints"][0].model_instance()
 
 
 @dataclass

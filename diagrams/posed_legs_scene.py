@@ -49,7 +49,7 @@ class PosedLegsScene:
         from pydrake.systems.framework import DiagramBuilder
 
         from diagrams.plant import add_actuated_hexapod
-        from diagrams.rendered_camera import ensure_renderer, make_rgbd_sensor, observed_cylinder_length
+        from diagrams.rendered_camera import ensure_renderer, make_rgbd_sensor
 
         self.cfg = cfg
         builder = DiagramBuilder()
@@ -67,7 +67,7 @@ class PosedLegsScene:
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         self._sensor_context = self.sensor.GetMyContextFromRoot(self.context)
-        self.observed_length = observed_cylinder_length(self.hexapod, cfg)
+        self.observed_length = self.hexapod.observed_length  # the tube, from A_i
         plant = self.hexapod.plant
         self.leg_labels = [int(plant.GetBodyByName(f"tube_{i}").index()) for i in range(6)]
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-
 from models.camera import CameraModel
 from models.pose import Pose
 
@@ -118,7 +117,7 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
     sensor = builder.AddSystem(make_rgbd_sensor(hexapod.scene_graph, cfg.camera))
     sensor.set_name("rendered_leg_camera")
     builder.Connect(hexapod.scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    settings = TrackerSettings(observed_length=observed_cylinder_length(hexapod, cfg))
+    settings = TrackerSettings(observed_length=hexapod.observed_length)
     start = cfg.geometry.home_pose() if start_pose is None else start_pose
     tracker = builder.AddSystem(LegEdgeTracker(cfg.geometry, cfg.camera, settings, rate, start))
     roi = None
@@ -140,11 +139,3 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
         sensor.label_image_output_port(),
         roi,
     )
-
-
-def observed_cylinder_length(hexapod, cfg) -> float:
-    """Length (m) from A_i of the leg part of radius R (the plant's tube)."""
-    length = getattr(hexapod, "observed_length", None)
-    if length is None:
-        from diagrams.plant import TUBE_LENGTH as length
-    return float(length)
