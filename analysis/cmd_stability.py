@@ -90,9 +90,10 @@ def run(args) -> int:
     sys.stderr.write(f"stability: {args.samples} reachable poses sampled, measuring legs (noise {noise_deg} deg) ...\n")
     true = st.legs_in_camera(g, cam, R, p)
     u_hat, visible = st.measured_directions(g, cam, R, p, np.deg2rad(noise_deg), rng)
-    q_hat = true.q if ctrl["use_joint_sensors"] else np.full_like(true.q, g.q_median)
+    q_hat = _controller_q(true, g, ctrl)
+    goal_true = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
     if args.desired == "goal":
-        u_d = np.broadcast_to(st.legs_in_camera(g, cam, goal.R[None], goal.p[None]).u_C, true.u_C.shape)
+        u_d = np.broadcast_to(goal_true.u_C, true.u_C.shape)
     else:
         u_d = true.u_C
     margins = st.condition_margins(true, u_hat, np.broadcast_to(p_CA_hat, true.p_CA.shape), q_hat, u_d, legs)
@@ -112,9 +113,8 @@ def run(args) -> int:
     ev_est = lin.continuous_eigenvalues(estimated)
     _, rates_perfect = lin.sampled_eigenvalues(perfect, period)
     _, rates_est = lin.sampled_eigenvalues(estimated, period)
-    goal_true = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
-    goal_q_hat = goal_true.q if ctrl["use_joint_sensors"] else np.full_like(goal_true.q, g.q_median)
-    goal_margins = st.condition_margins(goal_true, goal_true.u_C, p_CA_hat[None], goal_q_hat, goal_true.u_C, legs)
+    goal_margins = st.condition_margins(goal_true, goal_true.u_C, p_CA_hat[None], _controller_q(goal_true, g, ctrl),
+                                        goal_true.u_C, legs)
     slowest = _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw)
     drake = None
     if not args.no_drake_linearization:
@@ -136,12 +136,11 @@ def run(args) -> int:
     pt = np.stack([X.p for X in trajectory])
     tt = st.legs_in_camera(g, cam, Rt, pt)
     ut, _ = st.measured_directions(g, cam, Rt, pt, np.deg2rad(noise_deg), rng)
-    qt_hat = tt.q if ctrl["use_joint_sensors"] else np.full_like(tt.q, g.q_median)
+    qt_hat = _controller_q(tt, g, ctrl)
     ud_t = np.broadcast_to(goal_true.u_C, tt.u_C.shape)
     traj_margins = st.condition_margins(tt, ut, np.broadcast_to(p_CA_hat, tt.p_CA.shape), qt_hat, ud_t, legs)
     final_error = float(np.linalg.norm(trajectory[-1].p - goal.p))
 
-    pairs = _pairs
     result = {
         "estimate": estimate,
         "calib_error_mm_per_point": error_mm,
@@ -164,11 +163,11 @@ def run(args) -> int:
         ),
         "robustness_curve": {"radius_mm": 1e3 * radii, "worst_margin_35_36": curve, "worst_margin_34": curve_34},
         "gain": gain,
-        "linearized_eigenvalues": pairs(ev_est),
-        "linearized_eigenvalues_perfect_calibration": pairs(ev_perfect),
+        "linearized_eigenvalues": _pairs(ev_est),
+        "linearized_eigenvalues_perfect_calibration": _pairs(ev_perfect),
         "linearized_eigenvalues_units": "1/s, continuous-time kinematic loop (legs follow q_dot exactly), central differences",
-        "sampled_rates": pairs(rates_est),
-        "sampled_rates_perfect_calibration": pairs(rates_perfect),
+        "sampled_rates": _pairs(rates_est),
+        "sampled_rates_perfect_calibration": _pairs(rates_perfect),
         "sampled_period_s": period,
         "sampled_ideal_rate": float(np.log(1.0 - gain * period) / period) if gain * period < 1 else None,
         "goal_margins": {k: float(v[0]) for k, v in goal_margins.items()},
@@ -190,6 +189,11 @@ def run(args) -> int:
     }
     result["figures"] = _figures(args.out, margins, result, traj_margins, period)
     return emit(args, "stability", result, _text)
+
+
+def _controller_q(legs_state, geometry, ctrl):
+    """q_hat of eq. (27) as the controller uses it: the joint values, or q_med without joint sensors."""
+    return legs_state.q if ctrl["use_joint_sensors"] else np.full_like(legs_state.q, geometry.q_median)
 
 
 def _pairs(ev):
@@ -254,7 +258,7 @@ def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain):
     legs = list(ctrl["legs"])
     kw = dict(gain=gain, legs=tuple(legs), use_joint_sensors=bool(ctrl["use_joint_sensors"]))
     goal_true = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
-    q_hat = goal_true.q if ctrl["use_joint_sensors"] else np.full_like(goal_true.q, g.q_median)
+    q_hat = _controller_q(goal_true, g, ctrl)
     drake, kinematic, bound = [], [], []
     for k, r in enumerate(radii):
         sys.stderr.write(f"\rstability: Drake rate curve {k + 1}/{len(radii)}")
