@@ -17,6 +17,9 @@ from models.lines import cylinder_edges, plucker_from_point_direction
 from models.occlusion import DEFAULT_MIN_VISIBLE_FRACTION, edge_visible_fractions
 from models.pose import Pose
 
+# A cylinder's axis must pass this many radii from the optical centre to be measured (eq. 15-16).
+MIN_AXIS_DISTANCE_FACTOR = 1.5
+
 
 def look_at(position_W: np.ndarray, target_W: np.ndarray, up_W=(0.0, 0.0, 1.0)) -> Pose:
     """X_WC of a camera at `position_W` whose optical axis points at `target_W`, image rows horizontal."""
@@ -88,6 +91,20 @@ class CameraModel:
         return h / np.linalg.norm(h, axis=-1, keepdims=True)
 
 
+def segments_visible(camera: CameraModel, start_C: np.ndarray, end_C: np.ndarray, radius: float,
+                     min_axis_distance_factor: float = MIN_AXIS_DISTANCE_FACTOR) -> np.ndarray:
+    """(n,) True where a cylinder of `radius` along start_C -> end_C (n, 3, in C) can be measured.
+
+    Both ends must project inside the image in front of the camera and the axis must stay more
+    than `min_axis_distance_factor` radii from the optical centre (eq. 15-16 degenerate as the
+    axis distance h approaches R).
+    """
+    d = end_C - start_C
+    h = np.linalg.norm(np.cross(start_C, d), axis=-1) / np.linalg.norm(d, axis=-1)
+    ok = h > min_axis_distance_factor * radius
+    return ok & camera.in_image(camera.project(start_C)) & camera.in_image(camera.project(end_C))
+
+
 @dataclass(frozen=True)
 class LegObservation:
     """What the camera sees of the six legs at one pose (all vectors in C).
@@ -110,15 +127,13 @@ def observe_legs(
     geometry: HexapodGeometry,
     camera: CameraModel,
     X_WE: Pose,
-    min_axis_distance_factor: float = 1.5,
+    min_axis_distance_factor: float = MIN_AXIS_DISTANCE_FACTOR,
     model_occlusions: bool | None = None,
     min_visible_fraction: float | None = None,
 ) -> LegObservation:
     """Exact (noise-free) edges of each leg cylinder seen by `camera` at platform pose X_WE.
 
-    A leg is visible when both ends of its observed segment (A_i and B_i) project inside the
-    image in front of the camera and its axis stays at more than `min_axis_distance_factor`
-    radii from the optical centre (otherwise eq. 15-16 degenerate). With `model_occlusions`
+    A leg is visible when its segment A_iB_i passes `segments_visible`. With `model_occlusions`
     (default: camera.model_occlusions), each of its two edges must also keep at least
     `min_visible_fraction` (default: camera.min_visible_fraction) unhidden by the rest of the
     robot (models.occlusion.edge_visible_fractions).
@@ -128,10 +143,7 @@ def observe_legs(
     p_CA = X_CW.apply(geometry.p_WA)
     p_CB = X_CW.apply(X_WE.apply(geometry.p_EB))
     u_C = X_CW.rotate(u_W)
-    m = np.cross(p_CA, u_C)
-    h = np.linalg.norm(m, axis=1)
-    visible = h > min_axis_distance_factor * geometry.leg_radius
-    visible &= camera.in_image(camera.project(p_CA)) & camera.in_image(camera.project(p_CB))
+    visible = segments_visible(camera, p_CA, p_CB, geometry.leg_radius, min_axis_distance_factor)
     edges = np.full((6, 2, 3), np.nan)
     if np.any(visible):
         uu, hd, hh = plucker_from_point_direction(p_CA[visible], u_C[visible])

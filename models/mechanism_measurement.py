@@ -10,17 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.camera import CameraModel
+from models.camera import CameraModel, segments_visible
 from models.errors import VisibilityError
 from models.lines import axis_from_edges, closest_point_to_origin, cylinder_edges, plucker_from_point_direction
 from models.noise import perturb_unit_vectors
-
-
-def bars_visible(camera: CameraModel, start_C: np.ndarray, end_C: np.ndarray, radius: float, min_axis_distance_factor: float = 1.5) -> np.ndarray:
-    """(m,) True where both bar ends project inside the image and the axis passes clear of the optical centre."""
-    h = np.linalg.norm(np.cross(start_C, end_C - start_C), axis=-1) / np.linalg.norm(end_C - start_C, axis=-1)
-    ok = h > min_axis_distance_factor * radius
-    return ok & camera.in_image(camera.project(start_C)) & camera.in_image(camera.project(end_C))
 
 
 def measure_bar_edges(camera: CameraModel, start_C: np.ndarray, end_C: np.ndarray, radius: float, amplitude_rad: float, rng: np.random.Generator | None) -> np.ndarray:
@@ -31,7 +24,7 @@ def measure_bar_edges(camera: CameraModel, start_C: np.ndarray, end_C: np.ndarra
     Raises VisibilityError if a bar is not fully in the image.
     """
     start_C, end_C = np.asarray(start_C, dtype=float), np.asarray(end_C, dtype=float)
-    seen = bars_visible(camera, start_C, end_C, radius)
+    seen = segments_visible(camera, start_C, end_C, radius)
     if not np.all(seen):
         raise VisibilityError(f"{int(np.sum(~seen))} of {len(seen)} observed bars leave the image or pass through the optical centre")
     u, h_dir, h = plucker_from_point_direction(start_C, end_C - start_C)

@@ -1,6 +1,6 @@
 import numpy as np
 
-from models.camera import CameraModel, look_at, observe_legs
+from models.camera import MIN_AXIS_DISTANCE_FACTOR, CameraModel, look_at, observe_legs, segments_visible
 from models.lines import plucker_from_point_direction
 
 
@@ -57,3 +57,17 @@ def test_leg_axis_through_the_optical_centre_is_not_visible(cfg):
     obs = observe_legs(g, cam, X)
     assert not obs.visible[0]
     assert np.all(np.isnan(obs.edges[0]))
+
+
+def test_segments_visible_threshold_on_the_axis_distance_and_the_image(cfg):
+    """A segment along the optical axis offset by h has axis distance h: measured iff h > 1.5 R, ends in the image."""
+    cam, R = cfg.camera, 0.02
+    limit = MIN_AXIS_DISTANCE_FACTOR * R
+    h = np.array([0.99 * limit, 1.01 * limit, 0.2, 0.2, 0.2])
+    start = np.stack([h, np.zeros(5), np.full(5, 0.5)], axis=1)
+    end = start + [0.0, 0.0, 0.5]
+    start[3, 2] = -0.1  # one end behind the camera
+    end[4, 0] = 2.0  # one end far outside the image
+    np.testing.assert_array_equal(segments_visible(cam, start, end, R), [False, True, True, False, False])
+    # The direction of travel along the segment does not matter.
+    np.testing.assert_array_equal(segments_visible(cam, end, start, R), segments_visible(cam, start, end, R))
