@@ -161,7 +161,7 @@ def forward_kinematics(
     r = leg_lengths(geometry, X) - q
     cost = r @ r
     for iteration in range(1, max_iterations + 1):
-        qk, u = inverse_kinematics(geometry, X)
+        _, u = inverse_kinematics(geometry, X)
         p_WB = X.apply(geometry.p_EB)
         J = inverse_jacobian_about(u, p_WB, X.p)
         JTJ = J.T @ J

@@ -19,7 +19,7 @@ Interpretation of the geometry the paper leaves implicit (kept consistent with e
 """
 from __future__ import annotations
 
-from dataclasses import astuple, dataclass, fields
+from dataclasses import astuple, dataclass
 
 import numpy as np
 
@@ -43,9 +43,6 @@ class I4Parameters:
 
     def as_array(self) -> np.ndarray:
         return np.array(astuple(self), dtype=float)
-
-    def as_dict(self) -> dict[str, float]:
-        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
 
 
 # Table II of the 2005 paper (the first, unlabelled column is L).
