@@ -65,7 +65,7 @@ def time_control_step(cfg, steps: int) -> dict:
     edges = obs.edges.reshape(36).copy()
 
     def estimate():
-        edges[0] += 1e-12  # a new input each call, as in the loop (defeats the estimator's memo)
+        edges[0] += 1e-12  # a new input each call, as in the loop (invalidates the estimator's cache entry)
         estimator.GetInputPort("leg_edges").FixValue(estimator_context, edges)
         estimator.GetOutputPort("leg_directions").Eval(estimator_context)
         estimator.GetOutputPort("leg_validity").Eval(estimator_context)
