@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.calibration import (METHODS, CalibrationProblem, crlb, estimate_linear, estimate_refined,
+from legvision.analysis.calibration import (METHODS, CalibrationProblem, crlb, estimate_linear, estimate_refined,
                                   kinematic_edges, partial_mask, rms_point_error_bound)
-from models.errors import ConfigError
-from models.io import write_json_atomic
+from legvision.models.errors import ConfigError
+from legvision.models.io import write_json_atomic
 
 MANIFEST_FORMAT = "legvision-calibration-campaign/1"
 
@@ -48,7 +48,7 @@ def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: floa
     """
     q = problem.q
     if path == "diagram":
-        from diagrams.calibration_procedure import record_extremal_edges
+        from legvision.diagrams.calibration_procedure import record_extremal_edges
 
         edges, q, _ = record_extremal_edges(cfg, problem, float(np.rad2deg(amplitude_rad)), repetition_seed(seed, rep))
     else:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from math import comb
 
-from models.errors import CalibrationError
+from legvision.models.errors import CalibrationError
 
 
 @dataclass(frozen=True)

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.camera import observe_legs
-from models.hexapod import leg_lengths, within_stroke
-from models.noise import perturb_unit_vectors
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from legvision.models.camera import observe_legs
+from legvision.models.hexapod import leg_lengths, within_stroke
+from legvision.models.noise import perturb_unit_vectors
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
 
 FULLY_VISIBLE = 0.99  # share of the tube's silhouette showing its own label
 
@@ -100,8 +100,8 @@ class FrameRecords:
 
 def measure_frames(cfg, poses, rng, progress=None, scene=None) -> FrameRecords:
     """Render and track each pose (prediction from a small random motion away); compare with eq. (15)-(16)."""
-    from diagrams.posed_legs_scene import PosedLegsScene
-    from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+    from legvision.diagrams.posed_legs_scene import PosedLegsScene
+    from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
     scene = scene or PosedLegsScene(cfg)
     g, cam = cfg.geometry, cfg.camera
@@ -217,8 +217,8 @@ def rendered_extremal_edges(cfg, problem, scene=None, progress=None, on_frame=No
     lengths, as the real robot would): the drop-in for analysis.calibration.kinematic_edges.
     on_frame(k, rgba, TrackResult), if given, sees every rendered frame (annotated media).
     """
-    from diagrams.posed_legs_scene import PosedLegsScene
-    from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+    from legvision.diagrams.posed_legs_scene import PosedLegsScene
+    from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
     scene = scene or PosedLegsScene(cfg)
     core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
@@ -244,8 +244,8 @@ def estimate_from_tracked(edges, tracked, q, method: str, radius: float, amplitu
     configurations with all six legs tracked, started from the linear estimate.
     Returns (CalibrationEstimate, configurations used by the refined bundle or None).
     """
-    from analysis.calibration import CalibrationEstimate, estimate_linear_batch, estimate_refined
-    from models.errors import CalibrationError
+    from legvision.analysis.calibration import CalibrationEstimate, estimate_linear_batch, estimate_refined
+    from legvision.models.errors import CalibrationError
 
     p_CA, cov = np.zeros((6, 3)), np.zeros((6, 3, 3))
     for i in range(6):
@@ -270,7 +270,7 @@ def rendered_calibration(cfg, rng, amplitude_deg: float, repetitions: int = 50, 
     A leg lost in a configuration has zero edges there, which drop out of its least squares
     (they add nothing to H^T H nor to the right-hand side of eq. 39).
     """
-    from analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges, partial_mask
+    from legvision.analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges, partial_mask
 
     problem = extremal_configurations(cfg.geometry, cfg.camera)
     edges, tracked = rendered_extremal_edges(cfg, problem, scene, progress)
@@ -310,7 +310,7 @@ def stderr_progress(label: str, every: int = 10):
 def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None) -> tuple[dict, dict]:
     """The default scenario servoed through rendered images, and through the geometric camera without
     noise and at `noise_deg` (the matching amplitude). Returns (summaries by name, results by name)."""
-    from diagrams.closed_loop import simulate_closed_loop
+    from legvision.diagrams.closed_loop import simulate_closed_loop
 
     runs = {
         "rendered": dict(camera="rendered"),
@@ -333,7 +333,7 @@ def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None)
 
 def plot_E_sq(results: dict, path) -> None:
     """E^T E (eq. 20) vs time, log scale, for each run (rendered images vs geometric camera)."""
-    from diagrams.figures import error_history_figure
+    from legvision.diagrams.figures import error_history_figure
 
     labelled = {f"{name} ({r.summary.get('camera_rate_hz', 0):g} Hz)": r for name, r in results.items()}
     error_history_figure(labelled, path, "Servo error: rendered images vs geometric camera")
@@ -354,7 +354,7 @@ def calibrate_from_images(cfg, problem, method: str, assumed_noise_deg: float, s
     amplitude). Returns (summary in the format of analysis.campaign.summarize plus the rendered
     and geometric figures, repetition 0 as written by analysis.campaign).
     """
-    from analysis.campaign import run_campaign, summarize
+    from legvision.analysis.campaign import run_campaign, summarize
 
     t0 = time.perf_counter()
     edges, tracked = rendered_extremal_edges(cfg, problem, scene=scene, progress=progress, on_frame=on_frame)
@@ -401,10 +401,10 @@ def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = 
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from diagrams.closed_loop import scenario_poses
-    from diagrams.plant import add_actuated_hexapod
-    from diagrams.rendered_camera import add_rendered_leg_camera
-    from models.so3 import rotvec_from_rotation
+    from legvision.diagrams.closed_loop import scenario_poses
+    from legvision.diagrams.plant import add_actuated_hexapod
+    from legvision.diagrams.rendered_camera import add_rendered_leg_camera
+    from legvision.models.so3 import rotvec_from_rotation
 
     start, goal = scenario_poses(cfg)
     builder = DiagramBuilder()
@@ -449,8 +449,8 @@ def bench_main(argv=None) -> int:
     import argparse
     import json
 
-    from models.config import load_config
-    from models.io import write_json_atomic
+    from legvision.models.config import load_config
+    from legvision.models.io import write_json_atomic
 
     p = argparse.ArgumentParser(prog="python -m analysis.image_noise",
                                 description="Render + tracking time per frame of the rendered camera (closed-loop systems).")

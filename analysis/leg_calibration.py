@@ -17,11 +17,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from models.errors import CalibrationError
-from models.mechanism import Mechanism
-from models.mechanism_i4 import I4Parameters
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec, skew, unit
+from legvision.models.errors import CalibrationError
+from legvision.models.mechanism import Mechanism
+from legvision.models.mechanism_i4 import I4Parameters
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec, skew, unit
 
 _TIGHT = dict(xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
 

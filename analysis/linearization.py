@@ -20,12 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.stability import stacked_N_T
-from models.camera import CameraModel
-from models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec, rotvec_from_rotation
-from models.vision_kinematics import inverse_differential_kinematics, leg_errors, servo_twist
+from legvision.analysis.stability import stacked_N_T
+from legvision.models.camera import CameraModel
+from legvision.models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
+from legvision.models.vision_kinematics import inverse_differential_kinematics, leg_errors, servo_twist
 
 
 @dataclass(frozen=True)
@@ -208,8 +208,8 @@ def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose
     """
     import time
 
-    from diagrams.closed_loop import build_closed_loop, resolve_legs
-    from systems.leg_servo_controller import GainSchedule
+    from legvision.diagrams.closed_loop import build_closed_loop, resolve_legs
+    from legvision.systems.leg_servo_controller import GainSchedule
 
     if settle_periods < 1 or window_periods < 1 or not (np.isfinite(step) and step > 0):
         raise ValueError("settle_periods and window_periods must be >= 1 and step > 0")

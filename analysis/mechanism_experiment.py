@@ -10,12 +10,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from analysis import leg_calibration as lc
-from analysis.identifiability import I4_COUNTS, check_plan
-from models.camera import CameraModel, look_at
-from models.errors import CalibrationError
-from models.mechanism import Mechanism, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
-from models.mechanism_i4 import (
+from legvision.analysis import leg_calibration as lc
+from legvision.analysis.identifiability import I4_COUNTS, check_plan
+from legvision.models.camera import CameraModel, look_at
+from legvision.models.errors import CalibrationError
+from legvision.models.mechanism import Mechanism, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
+from legvision.models.mechanism_i4 import (
     PARAMETER_NAMES,
     TABLE_II_A_PRIORI,
     TABLE_II_IDENTIFIED,
@@ -24,9 +24,9 @@ from models.mechanism_i4 import (
     i4_mechanism,
     i4_plate_points,
 )
-from models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
-from models.pose import Pose
-from models.so3 import rotation_angle_between, rotation_from_rotvec, unit
+from legvision.models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_angle_between, rotation_from_rotvec, unit
 
 MECHANISMS = ("i4", "hexaglide")
 BOARD_NOISE_STD = 0.2e-3  # m, calibration-board displacement noise (Section V-E)

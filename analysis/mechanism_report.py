@@ -1,7 +1,7 @@
 """report.md of `legvision calibrate-mechanism`: Table II of the 2005 paper side by side with ours."""
 from __future__ import annotations
 
-from models.mechanism_i4 import PARAMETER_NAMES, TABLE_II_A_PRIORI, TABLE_II_IDENTIFIED
+from legvision.models.mechanism_i4 import PARAMETER_NAMES, TABLE_II_A_PRIORI, TABLE_II_IDENTIFIED
 
 # Section V-E of the 2005 paper: displacement gaps over its 20-pose set.
 PAPER_GAPS = {"mean_um_before": -63.0, "mean_um_after": -3.4, "std_mm_before": 0.53, "std_mm_after": 0.33}

@@ -12,8 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from models.io import write_bytes_atomic
-from models.lines import direction_from_edges
+from legvision.models.io import write_bytes_atomic
+from legvision.models.lines import direction_from_edges
 
 GREEN, RED, YELLOW = (40, 200, 40), (230, 40, 40), (240, 200, 0)
 
@@ -77,7 +77,7 @@ def write_servo_media(cfg, result, out_dir: str | Path, n_frames: int = 4, gif_f
     Frames are re-rendered from result.platform_poses; edges and visibility are the logged
     `leg_edges`/`leg_visibility` signals (the tracker's output at the same sample).
     """
-    from diagrams.posed_legs_scene import PosedLegsScene
+    from legvision.diagrams.posed_legs_scene import PosedLegsScene
 
     out_dir = Path(out_dir)
     scene = PosedLegsScene(cfg)

@@ -19,14 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.camera import CameraModel
-from models.errors import ConfigError
-from models.hexapod import HexapodGeometry, inverse_kinematics_batch, within_stroke
-from models.lines import direction_from_edges
-from models.measurement import measure_leg_edges
-from models.pose import Pose
-from models.so3 import rotation_from_rpy
-from models.vision_kinematics import (
+from legvision.models.camera import CameraModel
+from legvision.models.errors import ConfigError
+from legvision.models.hexapod import HexapodGeometry, inverse_kinematics_batch, within_stroke
+from legvision.models.lines import direction_from_edges
+from legvision.models.measurement import measure_leg_edges
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rpy
+from legvision.models.vision_kinematics import (
     interaction_matrices_M,
     interaction_matrices_N,
     inverse_differential_kinematics,

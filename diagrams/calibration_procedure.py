@@ -15,36 +15,14 @@ import sys
 import time
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
 
-from analysis.calibration import CalibrationProblem
-from models.errors import VisibilityError
+from legvision.models.calibration_problem import CalibrationProblem
+from legvision.systems.extremal_leg_command import ExtremalLegCommand
+from legvision.models.errors import VisibilityError
 
 DWELL_S = 1.2  # time per configuration: 0.7 s of travel at V_MAX, then settling
 SETTLE_READ_S = 0.05  # read the held samples this long after they were taken, before the next move starts
 V_MAX = 0.2  # leg speed command (m/s)
-
-
-class ExtremalLegCommand(LeafSystem):
-    """Output `leg_velocity_command` (6): +-v_max towards the stroke limits of the scheduled configuration.
-
-    Configuration k (k >= 1) is commanded on [(k-1) T + d, k T + d), with T the dwell and d the read
-    delay; configuration 0 before d. After the last one the command holds it.
-    """
-
-    def __init__(self, targets_at_max: np.ndarray, dwell_s: float, delay_s: float, v_max: float):
-        super().__init__()
-        self._signs = np.where(np.asarray(targets_at_max, dtype=bool), 1.0, -1.0)
-        self._dwell, self._delay, self._v_max = float(dwell_s), float(delay_s), float(v_max)
-        self.DeclareVectorOutputPort("leg_velocity_command", 6, self._calc)
-
-    def configuration_at(self, t: float) -> int:
-        if t < self._delay:
-            return 0
-        return min(int((t - self._delay) // self._dwell) + 1, len(self._signs) - 1)
-
-    def _calc(self, context, output: BasicVector):
-        output.SetFromVector(self._v_max * self._signs[self.configuration_at(context.get_time())])
 
 
 def record_extremal_edges(cfg, problem: CalibrationProblem, noise_deg: float, seed: int,
@@ -59,8 +37,8 @@ def record_extremal_edges(cfg, problem: CalibrationProblem, noise_deg: float, se
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ZeroOrderHold
 
-    from diagrams.plant import add_actuated_hexapod
-    from systems.leg_camera import LegCamera
+    from legvision.diagrams.plant import add_actuated_hexapod
+    from legvision.systems.leg_camera import LegCamera
 
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg, max_leg_speed=V_MAX)  # a drive fast enough for the schedule

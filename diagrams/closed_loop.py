@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.errors import ConfigError, KinematicsError, VisibilityError
-from models.hexapod import inverse_kinematics, within_stroke
-from models.pose import Pose
-from models.so3 import rotation_angle_between
-from models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
+from legvision.models.errors import ConfigError, KinematicsError, VisibilityError
+from legvision.models.hexapod import inverse_kinematics, within_stroke
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_angle_between
+from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
 
 # N^T at the goal is called singular below this ratio of its extreme singular values.
 SINGULAR_RCOND = 1e-6
@@ -58,14 +58,14 @@ def scenario_poses(cfg) -> tuple[Pose, Pose]:
 
 def resolve_legs(cfg, legs=None) -> tuple[int, ...]:
     """The servoed legs: `legs` or the configuration's, checked (at least three, distinct, 0..5)."""
-    from systems.leg_servo_controller import check_leg_selection
+    from legvision.systems.leg_servo_controller import check_leg_selection
 
     return check_leg_selection(cfg.raw["controller"]["legs"] if legs is None else legs)
 
 
 def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
     """sigma_min / sigma_max of the stacked N^T (eq. 27, 29) at the goal, with the servoed legs."""
-    from systems.desired_leg_directions import desired_leg_directions
+    from legvision.systems.desired_leg_directions import desired_leg_directions
 
     q, _ = inverse_kinematics(cfg.geometry, goal)
     u_d = desired_leg_directions(cfg.geometry, cfg.camera, goal)
@@ -77,7 +77,7 @@ def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
 
 def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> float:
     """Raise a LegvisionError naming the cause if the run cannot work; return N^T's rcond at the goal."""
-    from models.camera import observe_legs
+    from legvision.models.camera import observe_legs
 
     g = cfg.geometry
     for name, pose in (("start", start), ("goal", goal)):
@@ -165,11 +165,11 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joi
     """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from diagrams.plant import add_actuated_hexapod
-    from systems.desired_leg_directions import DesiredLegDirections
-    from systems.leg_camera import LegCamera
-    from systems.leg_direction_estimator import LegDirectionEstimator
-    from systems.leg_servo_controller import LegServoController
+    from legvision.diagrams.plant import add_actuated_hexapod
+    from legvision.systems.desired_leg_directions import DesiredLegDirections
+    from legvision.systems.leg_camera import LegCamera
+    from legvision.systems.leg_direction_estimator import LegDirectionEstimator
+    from legvision.systems.leg_servo_controller import LegServoController
 
     g = cfg.geometry
     builder = DiagramBuilder()
@@ -181,7 +181,7 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joi
         camera_outputs = {name: cam.GetOutputPort(name) for name in ("leg_edges", "leg_visibility", "leg_edges_pixels")}
     else:
         try:
-            from diagrams.rendered_camera import add_rendered_leg_camera
+            from legvision.diagrams.rendered_camera import add_rendered_leg_camera
         except ImportError as exc:
             raise ConfigError(f"--camera rendered needs diagrams/rendered_camera.py, which cannot be imported ({exc})") from None
         rate = float(cfg.raw["camera"]["rendered_rate_hz"])
@@ -287,7 +287,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
     (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr),
     realtime_rate (pace the simulation, e.g. 1.0 to watch it live in Meshcat).
     """
-    from systems.leg_servo_controller import GainSchedule
+    from legvision.systems.leg_servo_controller import GainSchedule
 
     ctrl_cfg = cfg.raw["controller"]
     noise_deg = cfg.noise_deg if noise_deg is None else float(noise_deg)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.io import save_figure_atomic
+from legvision.models.io import save_figure_atomic
 
 FIGURE_NAMES = ("leg_errors.png", "joint_velocities.png", "trajectories.png")
 LEG_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")

@@ -20,12 +20,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ApplyMultibodyPlantConfig, MultibodyPlantConfig
 from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UniversalJoint, UnitInertia
-from pydrake.systems.framework import BasicVector, LeafSystem
 
-from diagrams.actuation import DEFAULT_KD, DEFAULT_KP, DEFAULT_MAX_LEG_SPEED, LegVelocityActuation, set_pd_gains
-from models.errors import KinematicsError
-from models.hexapod import HexapodGeometry, inverse_kinematics, within_stroke
-from models.occlusion import (
+from legvision.systems.leg_encoders import LegEncoders
+from legvision.systems.leg_velocity_actuation import DEFAULT_KD, DEFAULT_KP, DEFAULT_MAX_LEG_SPEED, LegVelocityActuation, set_pd_gains
+from legvision.models.errors import KinematicsError
+from legvision.models.hexapod import HexapodGeometry, inverse_kinematics, within_stroke
+from legvision.models.occlusion import (
     BASE_DISC_MARGIN,
     BASE_DISC_OFFSET,
     BASE_DISC_THICKNESS,
@@ -36,8 +36,8 @@ from models.occlusion import (
     PLATFORM_DISC_THICKNESS,
     TUBE_LENGTH,
 )
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
 
 # Visual layout (m, in models/occlusion.py: the geometric camera's occlusion model uses the same
 # shapes) and colours (RGBA). The observed cylinder is the tube: radius leg_radius,
@@ -221,24 +221,6 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
     return plant, scene_graph, parts
 
 
-class LegEncoders(LeafSystem):
-    """The joint sensors: leg lengths q_i (eq. 2) read from the plant state.
-
-    Ports: input `plant_state` (plant.num_multibody_states()); output `leg_lengths` (6, m).
-    """
-
-    def __init__(self, plant, prismatic_joints):
-        super().__init__()
-        self._rows = np.array([j.position_start() for j in prismatic_joints])
-        self._state = self.DeclareVectorInputPort("plant_state", plant.num_multibody_states())
-        self.DeclareVectorOutputPort(
-            "leg_lengths", 6, self._calc, prerequisites_of_calc={self.input_port_ticket(self._state.get_index())}
-        )
-
-    def _calc(self, context, output: BasicVector):
-        output.SetFromVector(self._state.Eval(context)[self._rows])
-
-
 def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD,
                          max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> ActuatedHexapod:
     """Plant + scene graph + leg encoders + leg velocity actuation, wired in `builder`.
@@ -350,8 +332,8 @@ def measure_actuation(cfg, speed: float = 0.02, duration: float = 5.0) -> dict:
     Three runs: all legs at +`speed` from home; the legs driven linearly from the home to the goal
     lengths in `duration`; the goal pose held with zero command (first-step jump, sag).
     """
-    from models.hexapod import forward_kinematics
-    from models.so3 import rotation_angle_between
+    from legvision.models.hexapod import forward_kinematics
+    from legvision.models.so3 import rotation_angle_between
 
     g = cfg.geometry
     goal = cfg.goal_pose()
@@ -384,8 +366,8 @@ if __name__ == "__main__":
     import json
     import sys
 
-    from models.config import load_config
-    from models.errors import LegvisionError
+    from legvision.models.config import load_config
+    from legvision.models.errors import LegvisionError
 
     if len(sys.argv) > 2 or sys.argv[1:2] in (["-h"], ["--help"]):
         sys.exit("usage: python -m diagrams.plant [CONFIG.toml]  (prints the docs/plant.md measurements as JSON)")
@@ -393,5 +375,5 @@ if __name__ == "__main__":
         config = load_config(sys.argv[1] if len(sys.argv) > 1 else None)
         print(json.dumps({"actuation": measure_actuation(config), "bare_plant": benchmark_bare_plant(config, 10.0)}, indent=1))
     except LegvisionError as exc:
-        sys.stderr.write(f"diagrams.plant: error: {exc}\n")
+        sys.stderr.write(f"legvision.diagrams.plant: error: {exc}\n")
         sys.exit(2)

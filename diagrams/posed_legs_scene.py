@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.pose import Pose
+from legvision.models.pose import Pose
 
 OCCLUDER_RGBA = (0.85, 0.80, 0.55, 1.0)
 OCCLUDER_LABEL = 900
@@ -48,8 +48,8 @@ class PosedLegsScene:
     def __init__(self, cfg, occluders: tuple[Occluder, ...] = ()):
         from pydrake.systems.framework import DiagramBuilder
 
-        from diagrams.plant import add_actuated_hexapod
-        from diagrams.rendered_camera import ensure_renderer, make_rgbd_sensor
+        from legvision.diagrams.plant import add_actuated_hexapod
+        from legvision.diagrams.rendered_camera import ensure_renderer, make_rgbd_sensor
 
         self.cfg = cfg
         builder = DiagramBuilder()

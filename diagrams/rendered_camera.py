@@ -21,8 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from models.camera import CameraModel
-from models.pose import Pose
+from legvision.models.camera import CameraModel
+from legvision.models.pose import Pose
 
 RENDERER_NAME = "legvision_vtk"
 BACKGROUND_RGB = (0.92, 0.92, 0.92)
@@ -109,8 +109,8 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
     region_of_interest: feed the tracker through a RegionOfInterestCamera (only the rectangle it needs
     is rendered); False: the full RgbdSensor image.
     """
-    from systems.region_of_interest_camera import RegionOfInterestCamera
-    from systems.leg_edge_tracker import LegEdgeTracker, TrackerSettings
+    from legvision.systems.region_of_interest_camera import RegionOfInterestCamera
+    from legvision.systems.leg_edge_tracker import LegEdgeTracker, TrackerSettings
 
     rate = float(cfg.raw["camera"]["rendered_rate_hz"] if rate_hz is None else rate_hz)
     ensure_renderer(hexapod.scene_graph)

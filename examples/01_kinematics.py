@@ -8,11 +8,11 @@ Run: .venv/bin/python examples/01_kinematics.py
 """
 import numpy as np
 
-from models.camera import observe_legs
-from models.config import load_config
-from models.hexapod import forward_kinematics, inverse_kinematics
-from models.lines import direction_from_edges
-from models.so3 import rotation_angle_between
+from legvision.models.camera import observe_legs
+from legvision.models.config import load_config
+from legvision.models.hexapod import forward_kinematics, inverse_kinematics
+from legvision.models.lines import direction_from_edges
+from legvision.models.so3 import rotation_angle_between
 
 cfg = load_config()  # models/default_config.toml; load_config("my.toml") for your own
 robot, camera = cfg.geometry, cfg.camera

@@ -11,10 +11,10 @@ import os
 
 import numpy as np
 
-from diagrams.closed_loop import build_closed_loop, fitted_log_slope, run_and_log, scenario_poses
-from models.config import load_config
-from models.so3 import rotation_angle_between
-from systems.leg_servo_controller import GainSchedule
+from legvision.diagrams.closed_loop import build_closed_loop, fitted_log_slope, run_and_log, scenario_poses
+from legvision.models.config import load_config
+from legvision.models.so3 import rotation_angle_between
+from legvision.systems.leg_servo_controller import GainSchedule
 
 duration = 1.0 if os.environ.get("LEGVISION_EXAMPLE_QUICK") else 5.0
 cfg = load_config()

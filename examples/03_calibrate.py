@@ -11,8 +11,8 @@ import os
 
 import numpy as np
 
-from analysis.calibration import crlb, estimate, extremal_configurations, kinematic_edges, rms_point_error_bound
-from models.config import load_config
+from legvision.analysis.calibration import crlb, estimate, extremal_configurations, kinematic_edges, rms_point_error_bound
+from legvision.models.config import load_config
 
 reps = 2 if os.environ.get("LEGVISION_EXAMPLE_QUICK") else 20
 noise_rad = np.deg2rad(0.05)

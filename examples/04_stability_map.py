@@ -12,9 +12,9 @@ import os
 
 import numpy as np
 
-from analysis import stability as st
-from models.config import load_config
-from models.hexapod import within_stroke
+from legvision.analysis import stability as st
+from legvision.models.config import load_config
+from legvision.models.hexapod import within_stroke
 
 quick = bool(os.environ.get("LEGVISION_EXAMPLE_QUICK"))
 n, n_sets, error_m = (7, 8, 0.15) if quick else (21, 30, 0.15)

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.image_noise import angle_between, small_motion
-from analysis.render_media import annotate_frame, write_png
-from diagrams.posed_legs_scene import PosedLegsScene
-from models.camera import observe_legs
-from models.config import load_config
-from models.lines import direction_from_edges
-from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+from legvision.analysis.image_noise import angle_between, small_motion
+from legvision.analysis.render_media import annotate_frame, write_png
+from legvision.diagrams.posed_legs_scene import PosedLegsScene
+from legvision.models.camera import observe_legs
+from legvision.models.config import load_config
+from legvision.models.lines import direction_from_edges
+from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
 out_dir = Path(sys.argv[1] if len(sys.argv) > 1 else "results/examples")
 cfg = load_config()

@@ -14,8 +14,8 @@ import os
 
 import numpy as np
 
-from analysis.mechanism_experiment import run_i4
-from models.config import load_config
+from legvision.analysis.mechanism_experiment import run_i4
+from legvision.models.config import load_config
 
 quick = bool(os.environ.get("LEGVISION_EXAMPLE_QUICK"))
 noise_deg = 0.0007  # edge noise: joint centres found to about 1 mm, as in the paper's experiment

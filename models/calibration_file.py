@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from models.errors import ConfigError
-from models.io import write_json_atomic
+from legvision.models.errors import ConfigError
+from legvision.models.io import write_json_atomic
 
 FORMAT = "legvision-calibration/1"
 

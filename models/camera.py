@@ -11,11 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import ConfigError
-from models.hexapod import HexapodGeometry, inverse_kinematics
-from models.lines import cylinder_edges, plucker_from_point_direction
-from models.occlusion import DEFAULT_MIN_VISIBLE_FRACTION, edge_visible_fractions
-from models.pose import Pose
+from legvision.models.errors import ConfigError
+from legvision.models.hexapod import HexapodGeometry, inverse_kinematics
+from legvision.models.lines import cylinder_edges, plucker_from_point_direction
+from legvision.models.occlusion import DEFAULT_MIN_VISIBLE_FRACTION, edge_visible_fractions
+from legvision.models.pose import Pose
 
 # A cylinder's axis must pass this many radii from the optical centre to be measured (eq. 15-16).
 MIN_AXIS_DISTANCE_FACTOR = 1.5

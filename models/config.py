@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from models.camera import CameraModel, look_at, observe_legs
-from models.errors import ConfigError
-from models.hexapod import HexapodGeometry, table_de_stewart
-from models.pose import Pose
-from models.so3 import rotation_from_rpy
+from legvision.models.camera import CameraModel, look_at, observe_legs
+from legvision.models.errors import ConfigError
+from legvision.models.hexapod import HexapodGeometry, table_de_stewart
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rpy
 
-DEFAULT_CONFIG_TEXT = resources.files("models").joinpath("default_config.toml").read_text()
+DEFAULT_CONFIG_TEXT = resources.files("legvision.models").joinpath("default_config.toml").read_text()
 
 
 def _defaults() -> dict[str, dict[str, Any]]:

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import KinematicsError
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from legvision.models.errors import KinematicsError
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
 
 
 @dataclass(frozen=True)

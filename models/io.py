@@ -71,35 +71,3 @@ def save_figure_atomic(fig, path: str | Path, dpi: int = 110) -> Path:
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return write_bytes_atomic(path, buf.getvalue())
-
-
-def check_output_folder(out: str | Path, flag: str = "--out") -> None:
-    """ConfigError unless `out` is, or can be created as, a writable folder. Creates nothing that stays.
-
-    Writability is tried (a temporary folder made and removed in the nearest existing ancestor), not
-    read from permission bits, so it also holds for root, read-only mounts and /proc.
-    """
-    from models.errors import ConfigError
-
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"{flag} {out} exists and is not a folder")
-    parent = out
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ConfigError(f"{flag} {out}: {parent} is not a folder")
-    try:
-        os.rmdir(tempfile.mkdtemp(dir=parent, prefix=".legvision-write-test-"))
-    except OSError as exc:
-        raise ConfigError(f"{flag} {out}: cannot write into {parent} ({exc.strerror})") from None
-
-
-def check_output_file(path: str | Path, flag: str = "--out") -> None:
-    """ConfigError unless `path` can be written as a file (not a folder; its folder writable)."""
-    from models.errors import ConfigError
-
-    path = Path(path)
-    if path.is_dir():
-        raise ConfigError(f"{flag} {path} is a folder; give a file name")
-    check_output_folder(path.parent, flag)

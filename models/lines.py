@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.errors import VisibilityError
+from legvision.models.errors import VisibilityError
 
 
 def plucker_from_point_direction(p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

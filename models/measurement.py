@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.camera import CameraModel, LegObservation, observe_legs
-from models.hexapod import HexapodGeometry
-from models.noise import perturb_unit_vectors
-from models.pose import Pose
+from legvision.models.camera import CameraModel, LegObservation, observe_legs
+from legvision.models.hexapod import HexapodGeometry
+from legvision.models.noise import perturb_unit_vectors
+from legvision.models.pose import Pose
 
 
 def measure_leg_edges(

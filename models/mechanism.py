@@ -18,9 +18,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from models.errors import ConfigError, KinematicsError
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec, unit
+from legvision.models.errors import ConfigError, KinematicsError
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec, unit
 
 
 @dataclass(frozen=True)

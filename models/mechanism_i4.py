@@ -23,8 +23,8 @@ from dataclasses import astuple, dataclass
 
 import numpy as np
 
-from models.errors import KinematicsError
-from models.mechanism import Mechanism
+from legvision.models.errors import KinematicsError
+from legvision.models.mechanism import Mechanism
 
 PARAMETER_NAMES = ("H", "q02", "q03", "q04", "S", "S_prime", "L")
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.camera import CameraModel, segments_visible
-from models.errors import VisibilityError
-from models.lines import axis_from_edges, closest_point_to_origin, cylinder_edges, plucker_from_point_direction
-from models.noise import perturb_unit_vectors
+from legvision.models.camera import CameraModel, segments_visible
+from legvision.models.errors import VisibilityError
+from legvision.models.lines import axis_from_edges, closest_point_to_origin, cylinder_edges, plucker_from_point_direction
+from legvision.models.noise import perturb_unit_vectors
 
 
 def measure_bar_edges(camera: CameraModel, start_C: np.ndarray, end_C: np.ndarray, radius: float, amplitude_rad: float, rng: np.random.Generator | None) -> np.ndarray:

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.errors import ConfigError
-from models.so3 import rotation_from_rotvec
+from legvision.models.errors import ConfigError
+from legvision.models.so3 import rotation_from_rotvec
 
 
 def random_rotvecs(rng: np.random.Generator, n: int, amplitude_rad: float) -> np.ndarray:

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.hexapod import HexapodGeometry
-from models.pose import Pose
+from legvision.models.hexapod import HexapodGeometry
+from legvision.models.pose import Pose
 
 # The plant's visual layout (m), shared with diagrams/plant.py (the rendered camera sees these).
 TUBE_LENGTH = 0.30  # the observed cylinder: radius leg_radius, from A_i along the leg

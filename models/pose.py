@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.so3 import rotation_from_rotvec
+from legvision.models.so3 import rotation_from_rotvec
 
 
 @dataclass(frozen=True)

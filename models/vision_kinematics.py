@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.errors import KinematicsError
-from models.so3 import skew
+from legvision.models.errors import KinematicsError
+from legvision.models.so3 import skew
 
 
 def inverse_differential_kinematics(u_C: np.ndarray, p_CA: np.ndarray) -> np.ndarray:

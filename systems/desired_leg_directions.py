@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from models.camera import CameraModel
-from models.hexapod import HexapodGeometry, inverse_kinematics
-from models.pose import Pose
+from legvision.models.camera import CameraModel
+from legvision.models.hexapod import HexapodGeometry, inverse_kinematics
+from legvision.models.pose import Pose
 
 
 def desired_leg_directions(geometry: HexapodGeometry, camera: CameraModel, X_WE_goal: Pose) -> np.ndarray:

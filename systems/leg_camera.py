@@ -11,11 +11,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from models.camera import CameraModel
-from models.errors import ConfigError
-from models.hexapod import HexapodGeometry
-from models.measurement import measure_leg_edges
-from models.pose import Pose
+from legvision.models.camera import CameraModel
+from legvision.models.errors import ConfigError
+from legvision.models.hexapod import HexapodGeometry
+from legvision.models.measurement import measure_leg_edges
+from legvision.models.pose import Pose
 
 
 class LegCamera(LeafSystem):

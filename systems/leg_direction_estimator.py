@@ -5,9 +5,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from models.camera import CameraModel
-from models.hexapod import HexapodGeometry
-from models.lines import axis_from_edges, direction_from_edges
+from legvision.models.camera import CameraModel
+from legvision.models.hexapod import HexapodGeometry
+from legvision.models.lines import axis_from_edges, direction_from_edges
 
 # Edges closer to parallel than this (|h^e1 x h^e2|) give no usable vanishing point.
 MIN_EDGE_CROSS = 1e-6

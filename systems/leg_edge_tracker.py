@@ -23,11 +23,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from models.camera import CameraModel, observe_legs
-from models.hexapod import HexapodGeometry
-from models.lines import axis_from_edges, cylinder_edges, plucker_from_point_direction
-from models.pose import Pose
-from models.so3 import unit
+from legvision.models.camera import CameraModel, observe_legs
+from legvision.models.hexapod import HexapodGeometry
+from legvision.models.lines import axis_from_edges, cylinder_edges, plucker_from_point_direction
+from legvision.models.pose import Pose
+from legvision.models.so3 import unit
 
 
 @dataclass(frozen=True)

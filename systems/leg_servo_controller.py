@@ -10,9 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from models.errors import ConfigError, KinematicsError
-from models.hexapod import HexapodGeometry
-from models.vision_kinematics import (
+from legvision.models.errors import ConfigError, KinematicsError
+from legvision.models.hexapod import HexapodGeometry
+from legvision.models.vision_kinematics import (
     adaptive_gain,
     interaction_matrices_M,
     interaction_matrices_N,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.camera import CameraModel
+from legvision.models.camera import CameraModel
 
 
 def region_camera(camera: CameraModel, region) -> CameraModel:

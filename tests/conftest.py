@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from models.config import load_config
+from legvision.models.config import load_config
 
 
 @pytest.fixture(scope="session")

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from analysis import calibration as cal
-from models.hexapod import inverse_kinematics
-from models.measurement import measure_leg_edges
-from models.noise import perturb_unit_vectors
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from legvision.analysis import calibration as cal
+from legvision.models.hexapod import inverse_kinematics
+from legvision.models.measurement import measure_leg_edges
+from legvision.models.noise import perturb_unit_vectors
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from analysis import calibration as cal
-from analysis.campaign import rep_path, run_campaign, run_repetition
-from diagrams.cli import main
-from models.errors import ConfigError
+from legvision.analysis import calibration as cal
+from legvision.analysis.campaign import rep_path, run_campaign, run_repetition
+from legvision.cli.main import main
+from legvision.models.errors import ConfigError
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_cli_corrupt_resume_file_leaves_no_partial_file(capsys, tmp_path):
 
 
 def test_cli_json_summary_and_calibration_file(capsys, tmp_path):
-    from models.calibration_file import load_calibration
+    from legvision.models.calibration_file import load_calibration
 
     assert main(["calibrate", "--quiet", "--json", "--reps", "3", "--noise-deg", "0.05", "--seed", "9",
                  "--out", str(tmp_path)]) == 0

@@ -10,11 +10,11 @@ import hashlib
 import numpy as np
 import pytest
 
-from analysis import calibration as cal
-from analysis.campaign import run_campaign, run_repetition
-from models.camera import observe_legs
-from models.errors import CalibrationError
-from models.measurement import measure_leg_edges
+from legvision.analysis import calibration as cal
+from legvision.analysis.campaign import run_campaign, run_repetition
+from legvision.models.camera import observe_legs
+from legvision.models.errors import CalibrationError
+from legvision.models.measurement import measure_leg_edges
 
 # Output of the calibration code at commit 1c7d76f (before the visibility mask), default configuration,
 # 0.05 deg, seed 7: kinematic_edges(default_rng(7)) as a SHA-256 of its bytes, campaign repetition 3

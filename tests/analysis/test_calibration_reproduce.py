@@ -3,13 +3,13 @@ import json
 
 import numpy as np
 
-from analysis.reproduce import PAPER, tail_position_errors
-from diagrams.cli import main
+from legvision.analysis.reproduce import PAPER, tail_position_errors
+from legvision.cli.main import main
 
 
 class _Run:
     def __init__(self, times, positions, goal):
-        from models.pose import Pose
+        from legvision.models.pose import Pose
 
         self.times = np.asarray(times, dtype=float)
         self.platform_poses = [Pose(np.eye(3), p) for p in positions]

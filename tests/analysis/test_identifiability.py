@@ -3,8 +3,8 @@ from math import comb
 
 import pytest
 
-from analysis.identifiability import I4_COUNTS, check_plan, n_b, n_e, step2_equations
-from models.errors import CalibrationError
+from legvision.analysis.identifiability import I4_COUNTS, check_plan, n_b, n_e, step2_equations
+from legvision.models.errors import CalibrationError
 
 
 def test_parameter_counts_follow_eq_9_10_17_18():

@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from analysis import image_noise as imn
-from diagrams.cli import main
+from legvision.analysis import image_noise as imn
+from legvision.cli.main import main
 
 
 def test_matching_amplitude_recovers_the_model_amplitude(cfg, rng):
@@ -22,8 +22,8 @@ def test_matching_amplitude_recovers_the_model_amplitude(cfg, rng):
 
 
 def test_random_poses_are_reachable_and_seen(cfg, rng):
-    from models.camera import observe_legs
-    from models.hexapod import leg_lengths, within_stroke
+    from legvision.models.camera import observe_legs
+    from legvision.models.hexapod import leg_lengths, within_stroke
 
     for X in imn.random_reachable_poses(cfg, rng, 4):
         assert within_stroke(cfg.geometry, leg_lengths(cfg.geometry, X))

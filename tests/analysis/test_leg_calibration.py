@@ -4,12 +4,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from analysis import leg_calibration as lc
-from analysis.mechanism_experiment import run_hexaglide, run_i4
-from models.errors import CalibrationError
-from models.mechanism import hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec, unit
+from legvision.analysis import leg_calibration as lc
+from legvision.analysis.mechanism_experiment import run_hexaglide, run_i4
+from legvision.models.errors import CalibrationError
+from legvision.models.mechanism import hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec, unit
 
 
 def _random_pose(rng, scale=1.0):

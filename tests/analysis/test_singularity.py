@@ -4,15 +4,15 @@ import json
 import numpy as np
 import pytest
 
-from analysis import singularity as sg
-from analysis.stability import WorkspaceBox, default_box
-from models.config import load_config
-from tests.analysis.cli_helpers import assert_one_line_error, run
-from models.hexapod import HexapodGeometry, inverse_kinematics_batch
-from models.lines import plucker_from_point_direction
-from models.pose import Pose
-from models.so3 import rotation_from_rpy
-from models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
+from legvision.analysis import singularity as sg
+from legvision.analysis.stability import WorkspaceBox, default_box
+from legvision.models.config import load_config
+from tests.cli.helpers import assert_one_line_error, run
+from legvision.models.hexapod import HexapodGeometry, inverse_kinematics_batch
+from legvision.models.lines import plucker_from_point_direction
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rpy
+from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def test_camera_D_inv_moved_to_the_platform_centre_is_the_platform_jacobian(cfg)
     D_cam = -np.concatenate([u_C, np.cross(np.broadcast_to(cam.X_CW.apply(g.p_WA), u_C.shape), u_C)], axis=-1)
     p_CE = cam.X_CW.apply(p)
     shifted = sg.shift_twist_reference(D_cam, -p_CE)
-    from models.hexapod import inverse_jacobian_about
+    from legvision.models.hexapod import inverse_jacobian_about
 
     D_E = inverse_jacobian_about(u_W, p_WB, p[:, None, :])
     np.testing.assert_allclose(np.linalg.svd(shifted, compute_uv=False), np.linalg.svd(D_E, compute_uv=False), rtol=1e-9)
@@ -184,7 +184,7 @@ def test_three_leg_servo_has_N_singularities_inside_the_stroke(cfg):
     N_T = stack_rows(interaction_matrices_N(interaction_matrices_M(u_C, cam.X_CW.apply(g.p_WA), q[0]), u_C)[[0, 2, 4]])
     tau = np.linalg.svd(N_T)[2][-1]  # camera twist about the optical centre in C; platform moves with -tau
     w_C, v_C = -tau[3:], -tau[:3]
-    from models.so3 import rotation_from_rotvec
+    from legvision.models.so3 import rotation_from_rotvec
 
     def directions(dt):
         dR = rotation_from_rotvec(w_C * dt)

@@ -4,13 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from analysis import linearization as lin
-from analysis import stability as st
-from models.config import load_config
-from tests.analysis.cli_helpers import assert_one_line_error, run
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
-from models.vision_kinematics import leg_errors
+from legvision.analysis import linearization as lin
+from legvision.analysis import stability as st
+from legvision.models.config import load_config
+from tests.cli.helpers import assert_one_line_error, run
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
+from legvision.models.vision_kinematics import leg_errors
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from analysis import calibration as cal
-from diagrams.calibration_procedure import ExtremalLegCommand, record_extremal_edges
+from legvision.analysis import calibration as cal
+from legvision.diagrams.calibration_procedure import record_extremal_edges
+from legvision.systems.extremal_leg_command import ExtremalLegCommand
 
 
 @pytest.fixture(scope="module")

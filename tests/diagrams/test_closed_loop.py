@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from diagrams.closed_loop import (check_scenario, fitted_log_slope, scenario_poses, simulate_closed_loop,
+from legvision.diagrams.closed_loop import (check_scenario, fitted_log_slope, scenario_poses, simulate_closed_loop,
                                   transient_log_slope)
-from models.config import load_config, merge_and_validate
-from models.errors import ConfigError, KinematicsError
+from legvision.models.config import load_config, merge_and_validate
+from legvision.models.errors import ConfigError, KinematicsError
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +92,7 @@ def test_bad_scenarios_raise_a_clear_error(cfg):
 
 def test_rendered_camera_feeds_the_same_loop(cfg):
     """--camera rendered: the VTK camera + edge tracker (issue 7) in place of LegCamera, 0.2 s (3 frames)."""
-    pytest.importorskip("diagrams.rendered_camera")
+    pytest.importorskip("legvision.diagrams.rendered_camera")
     r = simulate_closed_loop(cfg, duration=0.2, camera="rendered")
     assert r.summary["camera_rate_hz"] == cfg.raw["camera"]["rendered_rate_hz"]
     assert r.summary["min_valid_legs"] >= 3 and r.summary["safe_stop_samples"] == 0

@@ -8,10 +8,10 @@ import pytest
 
 pytest.importorskip("pydrake")
 
-from diagrams.closed_loop import build_closed_loop, run_and_log, scenario_poses, simulate_closed_loop  # noqa: E402
-from models.config import merge_and_validate  # noqa: E402
-from models.vision_kinematics import inverse_differential_kinematics, leg_velocity_command  # noqa: E402
-from systems.leg_servo_controller import STATUS_OK, STATUS_TOO_FEW_LEGS, GainSchedule  # noqa: E402
+from legvision.diagrams.closed_loop import build_closed_loop, run_and_log, scenario_poses, simulate_closed_loop  # noqa: E402
+from legvision.models.config import merge_and_validate  # noqa: E402
+from legvision.models.vision_kinematics import inverse_differential_kinematics, leg_velocity_command  # noqa: E402
+from legvision.systems.leg_servo_controller import STATUS_OK, STATUS_TOO_FEW_LEGS, GainSchedule  # noqa: E402
 
 OCCLUDING_VIEW = {"camera": {"model_occlusions": True, "position": [0.342, 0.940, 0.45]}}
 HIDDEN_LEG = 1

@@ -11,8 +11,8 @@ pytest.importorskip("pydrake")
 from pydrake.geometry import Role  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 
-from diagrams.actuation import DEFAULT_MAX_LEG_SPEED, clamped_step, speed_limited  # noqa: E402
-from diagrams.plant import (  # noqa: E402
+from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED, clamped_step, speed_limited  # noqa: E402
+from legvision.diagrams.plant import (  # noqa: E402
     TUBE_LENGTH,
     add_actuated_hexapod,
     benchmark_bare_plant,
@@ -20,11 +20,11 @@ from diagrams.plant import (  # noqa: E402
     run_bare_plant,
     universal_angles,
 )
-from models.config import load_config  # noqa: E402
-from models.errors import KinematicsError  # noqa: E402
-from models.hexapod import forward_kinematics, inverse_kinematics, pose_with_equal_legs  # noqa: E402
-from models.pose import Pose  # noqa: E402
-from models.so3 import rotation_angle_between, rotation_from_rpy  # noqa: E402
+from legvision.models.config import load_config  # noqa: E402
+from legvision.models.errors import KinematicsError  # noqa: E402
+from legvision.models.hexapod import forward_kinematics, inverse_kinematics, pose_with_equal_legs  # noqa: E402
+from legvision.models.pose import Pose  # noqa: E402
+from legvision.models.so3 import rotation_angle_between, rotation_from_rpy  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -5,15 +5,15 @@ The label image (never seen by the tracker) tells which legs are fully visible o
 import numpy as np
 import pytest
 
-from models.camera import observe_legs
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from legvision.models.camera import observe_legs
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
 
 pytest.importorskip("pydrake")
 
-from analysis import image_noise  # noqa: E402
-from diagrams.posed_legs_scene import Occluder, PosedLegsScene  # noqa: E402
-from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings  # noqa: E402
+from legvision.analysis import image_noise  # noqa: E402
+from legvision.diagrams.posed_legs_scene import Occluder, PosedLegsScene  # noqa: E402
+from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings  # noqa: E402
 
 
 def angle_deg(a, b):
@@ -63,9 +63,9 @@ def test_fully_visible_legs_within_a_fifth_of_a_degree(cfg, scene):
 def occluder_over_leg(cfg, i, along, length, scene_length):
     """A box between the camera and the tube of leg i, centred at `along` (fraction of the tube), `length` m along it."""
     g, X = cfg.geometry, cfg.geometry.home_pose()
-    from models.hexapod import inverse_kinematics
+    from legvision.models.hexapod import inverse_kinematics
 
-    from diagrams.plant import frame_with_z_along
+    from legvision.diagrams.plant import frame_with_z_along
 
     u_W = inverse_kinematics(g, X)[1][i]
     P = g.p_WA[i] + along * scene_length * u_W
@@ -97,8 +97,8 @@ def test_rendered_camera_in_a_diagram_is_a_drop_in_for_leg_camera(cfg):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from diagrams.plant import add_actuated_hexapod
-    from diagrams.rendered_camera import add_rendered_leg_camera
+    from legvision.diagrams.plant import add_actuated_hexapod
+    from legvision.diagrams.rendered_camera import add_rendered_leg_camera
 
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg)
@@ -129,12 +129,12 @@ def test_losing_every_leg_stops_the_servo(cfg):
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
 
-    from diagrams.plant import add_actuated_hexapod
-    from diagrams.posed_legs_scene import _add_occluders
-    from diagrams.rendered_camera import add_rendered_leg_camera
-    from systems.desired_leg_directions import DesiredLegDirections
-    from systems.leg_direction_estimator import LegDirectionEstimator
-    from systems.leg_servo_controller import STATUS_TOO_FEW_LEGS, LegServoController
+    from legvision.diagrams.plant import add_actuated_hexapod
+    from legvision.diagrams.posed_legs_scene import _add_occluders
+    from legvision.diagrams.rendered_camera import add_rendered_leg_camera
+    from legvision.systems.desired_leg_directions import DesiredLegDirections
+    from legvision.systems.leg_direction_estimator import LegDirectionEstimator
+    from legvision.systems.leg_servo_controller import STATUS_TOO_FEW_LEGS, LegServoController
 
     g, camera = cfg.geometry, cfg.camera
     builder = DiagramBuilder()
@@ -172,8 +172,8 @@ def test_region_of_interest_camera_renders_the_pixels_of_the_full_image(cfg):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from diagrams.plant import add_actuated_hexapod
-    from diagrams.rendered_camera import add_rendered_leg_camera
+    from legvision.diagrams.plant import add_actuated_hexapod
+    from legvision.diagrams.rendered_camera import add_rendered_leg_camera
 
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg)

@@ -1,9 +1,9 @@
 """Random reachable poses for the model tests."""
 import numpy as np
 
-from models.hexapod import leg_lengths, within_stroke
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from legvision.models.hexapod import leg_lengths, within_stroke
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
 
 
 def random_reachable_poses(geometry, rng, n, max_shift=0.04, max_angle_deg=8.0):

@@ -1,7 +1,7 @@
 import numpy as np
 
-from models.camera import MIN_AXIS_DISTANCE_FACTOR, CameraModel, look_at, observe_legs, segments_visible
-from models.lines import plucker_from_point_direction
+from legvision.models.camera import MIN_AXIS_DISTANCE_FACTOR, CameraModel, look_at, observe_legs, segments_visible
+from legvision.models.lines import plucker_from_point_direction
 
 
 def test_default_camera_pose_and_intrinsics(cfg):

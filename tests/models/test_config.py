@@ -5,8 +5,8 @@ import textwrap
 
 import pytest
 
-from models.config import DEFAULT_CONFIG_TEXT, load_config, merge_and_validate
-from models.errors import ConfigError
+from legvision.models.config import DEFAULT_CONFIG_TEXT, load_config, merge_and_validate
+from legvision.models.errors import ConfigError
 
 
 def test_defaults_round_trip(tmp_path):
@@ -39,7 +39,7 @@ def test_bad_configurations_name_the_key(user, message):
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "diagrams.cli", *args], capture_output=True, text=True, timeout=120)
+    return subprocess.run([sys.executable, "-m", "legvision.cli.main", *args], capture_output=True, text=True, timeout=120)
 
 
 def test_cli_info_prints_the_model():

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from models.errors import KinematicsError
-from models.hexapod import (
+from legvision.models.errors import KinematicsError
+from legvision.models.hexapod import (
     forward_kinematics,
     inverse_jacobian_about,
     inverse_kinematics,

@@ -1,15 +1,15 @@
 import numpy as np
 import pytest
 
-from models.errors import VisibilityError
-from models.lines import (
+from legvision.models.errors import VisibilityError
+from legvision.models.lines import (
     axis_from_edges,
     closest_point_to_origin,
     cylinder_edges,
     direction_from_edges,
     plucker_from_point_direction,
 )
-from models.so3 import unit
+from legvision.models.so3 import unit
 
 
 def random_lines(rng, n):

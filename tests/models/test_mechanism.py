@@ -2,13 +2,13 @@
 import numpy as np
 import pytest
 
-from models.camera import CameraModel, look_at
-from models.errors import KinematicsError, VisibilityError
-from models.mechanism import frame_from_three_points, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
-from models.mechanism_i4 import TABLE_II_A_PRIORI, TABLE_II_IDENTIFIED, i4_forward_kinematics, i4_inverse_kinematics, i4_mechanism, i4_plate_points
-from models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
+from legvision.models.camera import CameraModel, look_at
+from legvision.models.errors import KinematicsError, VisibilityError
+from legvision.models.mechanism import frame_from_three_points, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
+from legvision.models.mechanism_i4 import TABLE_II_A_PRIORI, TABLE_II_IDENTIFIED, i4_forward_kinematics, i4_inverse_kinematics, i4_mechanism, i4_plate_points
+from legvision.models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
 
 I4 = TABLE_II_IDENTIFIED
 

@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from models.errors import ConfigError
-from models.measurement import measure_leg_edges
-from models.noise import perturb_unit_vectors
-from models.so3 import unit
+from legvision.models.errors import ConfigError
+from legvision.models.measurement import measure_leg_edges
+from legvision.models.noise import perturb_unit_vectors
+from legvision.models.so3 import unit
 
 
 def test_rotation_angle_is_uniform_and_axis_isotropic():
@@ -23,7 +23,7 @@ def test_rotation_angle_is_uniform_and_axis_isotropic():
 
 
 def test_angle_distribution_through_the_rotvecs():
-    from models.noise import random_rotvecs
+    from legvision.models.noise import random_rotvecs
 
     rng = np.random.default_rng(3)
     amplitude = 0.01

@@ -4,14 +4,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from models.camera import CameraModel, look_at, observe_legs
-from models.config import merge_and_validate
-from models.errors import ConfigError
-from models.hexapod import HexapodGeometry, inverse_kinematics
-from models.measurement import measure_leg_edges
-from models.occlusion import TUBE_LENGTH, SolidCylinders, edge_sample_points, ray_entry_distance
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec, unit
+from legvision.models.camera import CameraModel, look_at, observe_legs
+from legvision.models.config import merge_and_validate
+from legvision.models.errors import ConfigError
+from legvision.models.hexapod import HexapodGeometry, inverse_kinematics
+from legvision.models.measurement import measure_leg_edges
+from legvision.models.occlusion import TUBE_LENGTH, SolidCylinders, edge_sample_points, ray_entry_distance
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec, unit
 
 
 def camera_behind(cfg, near, far, distance=0.25):
@@ -168,7 +168,7 @@ def label_fraction(camera, labels, obs, leg, label, radius, inset_px=2.0, sample
 
 def test_visible_fractions_match_the_rendered_label_image(cfg):
     pytest.importorskip("pydrake")
-    from diagrams.posed_legs_scene import PosedLegsScene
+    from legvision.diagrams.posed_legs_scene import PosedLegsScene
 
     g, home = cfg.geometry, cfg.geometry.home_pose()
     near_camera = dataclasses.replace(camera_behind(cfg, 1, 4, distance=0.6), width=cfg.camera.width, height=cfg.camera.height)

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from models.hexapod import forward_kinematics, inverse_kinematics, leg_lengths
-from models.vision_kinematics import (
+from legvision.models.hexapod import forward_kinematics, inverse_kinematics, leg_lengths
+from legvision.models.vision_kinematics import (
     adaptive_gain,
     interaction_matrices_M,
     interaction_matrices_N,
@@ -121,7 +121,7 @@ def test_adaptive_gain_limits():
 
 
 def test_servo_twist_refuses_too_few_legs(cfg):
-    from models.errors import KinematicsError
+    from legvision.models.errors import KinematicsError
 
     with pytest.raises(KinematicsError):
         servo_twist(np.random.default_rng(0).normal(size=(3, 6)), np.ones(3), 1.0)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from models.config import load_config
+from legvision.models.config import load_config
 
 
 @pytest.fixture(scope="session")
@@ -11,7 +11,7 @@ def cfg():
 
 def near_goal_pose(cfg, fraction=0.9):
     """A pose on the way from home to the default goal (position and rotation interpolated)."""
-    from analysis.cmd_bench import pose_between
+    from legvision.cli.bench import pose_between
 
     return pose_between(cfg.geometry.home_pose(), cfg.goal_pose(), fraction)
 

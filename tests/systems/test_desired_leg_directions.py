@@ -1,8 +1,8 @@
 import numpy as np
 
-from models.camera import observe_legs
-from models.lines import direction_from_edges
-from systems.desired_leg_directions import DesiredLegDirections
+from legvision.models.camera import observe_legs
+from legvision.models.lines import direction_from_edges
+from legvision.systems.desired_leg_directions import DesiredLegDirections
 
 
 def test_output_is_what_the_camera_sees_at_the_goal(cfg):

@@ -6,9 +6,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
-from models.errors import ConfigError
-from models.measurement import measure_leg_edges
-from systems.leg_camera import LegCamera
+from legvision.models.errors import ConfigError
+from legvision.models.measurement import measure_leg_edges
+from legvision.systems.leg_camera import LegCamera
 from tests.systems.conftest import near_goal_pose
 
 

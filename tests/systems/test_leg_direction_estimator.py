@@ -1,8 +1,8 @@
 import numpy as np
 
-from models.camera import observe_legs
-from models.lines import plucker_from_point_direction
-from systems.leg_direction_estimator import LegDirectionEstimator
+from legvision.models.camera import observe_legs
+from legvision.models.lines import plucker_from_point_direction
+from legvision.systems.leg_direction_estimator import LegDirectionEstimator
 from tests.systems.conftest import near_goal_pose, set_vector_inputs
 
 

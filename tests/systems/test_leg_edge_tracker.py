@@ -8,11 +8,11 @@ import cv2
 import numpy as np
 import pytest
 
-from models.camera import observe_legs
-from models.lines import direction_from_edges
-from models.pose import Pose
-from models.so3 import rotation_from_rotvec
-from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+from legvision.models.camera import observe_legs
+from legvision.models.lines import direction_from_edges
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rotvec
+from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
 LENGTH = 0.30
 SS = 4  # supersampling of the synthetic images

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from diagrams.cli import main
+from legvision.cli.main import main
 
 
 def test_rendered_simulation_writes_annotated_frames_and_gif(tmp_path, capsys):

@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from diagrams.cli import main
-from models.calibration_file import save_calibration
-from models.config import load_config
+from legvision.cli.main import main
+from legvision.models.calibration_file import save_calibration
+from legvision.models.config import load_config
 
 
 def test_outputs_exist_and_parse(tmp_path, capsys):

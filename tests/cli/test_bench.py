@@ -1,7 +1,7 @@
 """`legvision bench` runs and reports its numbers (no timing is asserted: speed belongs in the report)."""
 import json
 
-from diagrams.cli import main
+from legvision.cli.main import main
 
 
 def test_bench_reports_real_time_factors_and_step_times(tmp_path, capsys):

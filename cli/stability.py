@@ -19,7 +19,7 @@ DESCRIPTION = (
 
 
 def add_arguments(p):
-    from analysis.cmd_singularity import add_box_arguments
+    from legvision.cli.common import add_box_arguments
 
     p.add_argument("--calib-error-mm", type=float, default=None, help="norm of the error on each ^cA_i, mm (default 5; not with --calibration)")
     p.add_argument("--calibration", metavar="FILE", help="use the ^cA_i of this calibration file as the estimate instead")
@@ -45,7 +45,7 @@ def add_arguments(p):
 
 
 def _check(args):
-    from models.errors import ConfigError
+    from legvision.models.errors import ConfigError
 
     if args.calib_error_mm is not None and args.calibration:
         raise ConfigError("give either --calib-error-mm or --calibration, not both")
@@ -64,10 +64,10 @@ def _check(args):
 
 
 def run(args) -> int:
-    from analysis import linearization as lin
-    from analysis import stability as st
-    from analysis.cmd_singularity import emit, setup
-    from models.calibration_file import load_calibration
+    from legvision.analysis import linearization as lin
+    from legvision.analysis import stability as st
+    from legvision.cli.common import emit, setup
+    from legvision.models.calibration_file import load_calibration
 
     cfg, box, seed = setup(args, _check)
     g, cam = cfg.geometry, cfg.camera
@@ -124,7 +124,7 @@ def run(args) -> int:
     duration = float(cfg.section("scenario")["duration"])
     drake_summary = None
     if args.drake:
-        from diagrams.closed_loop import simulate_closed_loop
+        from legvision.diagrams.closed_loop import simulate_closed_loop
 
         sys.stderr.write("stability: Drake closed loop from home to the goal ...\n")
         sim = simulate_closed_loop(cfg, noise_deg=noise_deg, seed=seed, p_CA_estimate=p_CA_hat)
@@ -250,8 +250,8 @@ def _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, direction, radii, kinem
 def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain):
     """Slowest rate of the Drake loop, of the kinematic sampled loop and the (34) bound at the goal, when
     every ^cA_i moves by r along direction set 0."""
-    from analysis import stability as st
-    from models.errors import KinematicsError
+    from legvision.analysis import stability as st
+    from legvision.models.errors import KinematicsError
 
     g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
     ctrl = cfg.section("controller")
@@ -289,7 +289,7 @@ def _first_crossing(x, y):
 
 def _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw):
     """Worst (largest) real part of the continuous eigenvalues over the direction sets, per radius."""
-    from models.errors import KinematicsError
+    from legvision.models.errors import KinematicsError
 
     worst = []
     for r in radii:
@@ -338,7 +338,7 @@ def _figures(out, margins, r, traj_margins, period) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from models.io import save_figure_atomic
+    from legvision.models.io import save_figure_atomic
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for k in ("34", "35", "36"):

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from diagrams.cli import main
+from legvision.cli.main import main
 
 REQUIRED = [
     "parameters", "max_parameter_error_mm", "joint_centre_rms_mm",

@@ -1,6 +1,8 @@
 """`legvision simulate`: the closed-loop leg-direction servo of Section VI-B in Drake, with figures and Meshcat."""
 from __future__ import annotations
 
+from legvision.cli.common import floats, parse_legs
+
 HELP = "run the closed-loop visual servo (2006 paper, Section VI-B) on the multibody hexapod"
 DESCRIPTION = (
     "Build plant + leg velocity actuation + camera + leg-direction estimator + servo controller, start "
@@ -13,32 +15,8 @@ DESCRIPTION = (
 )
 
 
-def _floats(text: str, n: int, name: str):
-    from models.errors import ConfigError
-
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ConfigError(f"{name}: expected {n} comma-separated numbers, got {text!r}") from None
-    if len(values) != n:
-        raise ConfigError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
-    return values
-
-
 def _num(value) -> str:
     return "n/a" if value is None else f"{value:.4f}"
-
-
-def parse_legs(text: str) -> list[int]:
-    """'0,1,2' -> [0, 1, 2] (checked by the controller: distinct, in 0..5, at least three)."""
-    from models.errors import ConfigError
-    from systems.leg_servo_controller import check_leg_selection
-
-    try:
-        legs = [int(v) for v in text.split(",") if v.strip() != ""]
-    except ValueError:
-        raise ConfigError(f"--legs: expected comma-separated leg indices such as 0,2,4, got {text!r}") from None
-    return list(check_leg_selection(legs))
 
 
 def add_arguments(p):
@@ -66,13 +44,13 @@ def config_with_overrides(cfg, args):
     """The configuration with the command-line goal, gain-schedule and camera-rate overrides applied (re-validated)."""
     import copy
 
-    from models.config import merge_and_validate
+    from legvision.models.config import merge_and_validate
 
     raw = copy.deepcopy(cfg.raw)
     if args.goal_translation is not None:
-        raw["scenario"]["goal_translation"] = _floats(args.goal_translation, 3, "--goal-translation")
+        raw["scenario"]["goal_translation"] = floats(args.goal_translation, 3, "--goal-translation")
     if args.goal_rotation_deg is not None:
-        raw["scenario"]["goal_rotation_deg"] = _floats(args.goal_rotation_deg, 3, "--goal-rotation-deg")
+        raw["scenario"]["goal_rotation_deg"] = floats(args.goal_rotation_deg, 3, "--goal-rotation-deg")
     if args.adaptive:
         raw["controller"]["adaptive"] = True
     if args.camera_rate is not None:
@@ -86,8 +64,8 @@ def write_results(out, result, summary: dict, cfg, write_html: bool = True) -> N
 
     import numpy as np
 
-    from diagrams.figures import save_figures
-    from models.io import write_bytes_atomic, write_json_atomic, write_text_atomic
+    from legvision.diagrams.figures import save_figures
+    from legvision.models.io import write_bytes_atomic, write_json_atomic, write_text_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
@@ -107,10 +85,11 @@ def run(args) -> int:
     import time
     from pathlib import Path
 
-    from models.calibration_file import load_calibration
-    from models.config import load_config
-    from models.errors import ConfigError
-    from models.io import check_output_folder, to_json_text
+    from legvision.models.calibration_file import load_calibration
+    from legvision.models.config import load_config
+    from legvision.models.errors import ConfigError
+    from legvision.models.io import to_json_text
+    from legvision.cli.common import check_output_folder
 
     cfg = config_with_overrides(load_config(args.config), args)
     legs = parse_legs(args.legs) if args.legs is not None else None
@@ -118,7 +97,7 @@ def run(args) -> int:
     out = Path(args.out)
     check_output_folder(out)  # models.io: tries to write, so it also holds for root and /proc
 
-    from diagrams.closed_loop import (check_run_parameters, check_scenario, resolve_legs, scenario_poses,
+    from legvision.diagrams.closed_loop import (check_run_parameters, check_scenario, resolve_legs, scenario_poses,
                                       simulate_closed_loop)
 
     # Fail fast (one line, nothing written, no server started) on bad values or an impossible scenario.
@@ -154,7 +133,7 @@ def run(args) -> int:
     try:
         write_results(out, result, summary, cfg, write_html=not args.no_html)
         if args.camera == "rendered" and not args.no_media:
-            from analysis.render_media import write_servo_media
+            from legvision.analysis.render_media import write_servo_media
 
             print("simulate: rendering the annotated frames and camera_servo.gif", file=sys.stderr, flush=True)
             write_servo_media(cfg, result, out)

@@ -5,6 +5,8 @@ import sys
 
 import numpy as np
 
+from legvision.cli.common import add_box_arguments, emit, setup
+
 HELP = "scan the robot's singularities (D_inv) and the control law's (N^T) over a grid of platform poses"
 DESCRIPTION = (
     "Scan a regular grid of platform poses (x, y, z, roll, pitch, yaw; RESOLUTION values per axis, so "
@@ -15,69 +17,6 @@ DESCRIPTION = (
     "about the optical centre. Also searches pairs of distinct poses with the same six leg directions, and draws "
     "heat-map slices (PNG). Writes singularity.json and PNGs into --out."
 )
-
-
-def add_box_arguments(p):
-    """Workspace-box flags shared with `legvision stability`."""
-    p.add_argument("--x", nargs=2, type=float, metavar=("MIN", "MAX"), help="platform x range, m (default -0.1 0.1)")
-    p.add_argument("--y", nargs=2, type=float, metavar=("MIN", "MAX"), help="platform y range, m (default -0.1 0.1)")
-    p.add_argument("--z", nargs=2, type=float, metavar=("MIN", "MAX"),
-                   help="platform height range, m (default: home height to 0.17 m above it)")
-    for name in ("roll", "pitch", "yaw"):
-        p.add_argument(f"--{name}-deg", nargs=2, type=float, metavar=("MIN", "MAX"), help=f"{name} range, deg (default -20 20)")
-
-
-def box_from_args(args, geometry):
-    """WorkspaceBox from the flags over analysis.stability.default_box."""
-    from analysis.stability import WorkspaceBox, default_box
-
-    from models.errors import ConfigError
-
-    box = default_box(geometry)
-    low, high = box.low.copy(), box.high.copy()
-    for k, name in enumerate(("x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg")):
-        value = getattr(args, name, None)
-        if value is not None:
-            flag = "--" + name.replace("_", "-")
-            if not np.all(np.isfinite(value)):
-                raise ConfigError(f"{flag}: bounds must be finite numbers, got {value[0]} {value[1]}")
-            if value[0] > value[1]:
-                raise ConfigError(f"{flag}: the lower bound exceeds its upper bound ({value[0]} > {value[1]})")
-            lo, hi = (np.deg2rad(value) if name.endswith("deg") else np.asarray(value, dtype=float))
-            low[k], high[k] = lo, hi
-    return WorkspaceBox(low, high)
-
-
-def checked_seed(cfg, seed: int | None) -> int:
-    """The --seed flag, or the configuration's noise.seed; ConfigError if negative (numpy refuses it)."""
-    from models.errors import ConfigError
-
-    seed = cfg.seed if seed is None else seed
-    if seed < 0:
-        raise ConfigError(f"seed must be a non-negative integer, got {seed} (--seed or noise.seed)")
-    return seed
-
-
-def setup(args, check):
-    """Common start of the analysis commands: validate flags and --out, load the configuration, box and seed."""
-    from models.config import load_config
-    from models.io import check_output_folder
-
-    check(args)
-    cfg = load_config(args.config)
-    box = box_from_args(args, cfg.geometry)
-    seed = checked_seed(cfg, args.seed)
-    check_output_folder(args.out)
-    return cfg, box, seed
-
-
-def emit(args, name: str, result: dict, text) -> int:
-    """Write {args.out}/{name}.json atomically; print it (--json) or the text summary `text(result)`."""
-    from models.io import to_json_text, write_json_atomic
-
-    write_json_atomic(f"{args.out}/{name}.json", result)
-    print(to_json_text(result), end="") if args.json else print(text(result))
-    return 0
 
 
 # The scan holds every pose at once, about 600 bytes each (measured: 665 MB peak at resolution 10, 10^6
@@ -99,7 +38,7 @@ def add_arguments(p):
 
 
 def _check(args):
-    from models.errors import ConfigError
+    from legvision.models.errors import ConfigError
 
     if args.resolution < 1:
         raise ConfigError(f"--resolution must be a positive integer, got {args.resolution}")
@@ -115,9 +54,9 @@ def _check(args):
 
 
 def run(args) -> int:
-    from analysis.singularity import MEASURES, direction_ambiguity_search, pose_grid, scan_measures, summarize_scan
-    from models.errors import ConfigError
-    from models.hexapod import inverse_kinematics_batch, within_stroke
+    from legvision.analysis.singularity import MEASURES, direction_ambiguity_search, pose_grid, scan_measures, summarize_scan
+    from legvision.models.errors import ConfigError
+    from legvision.models.hexapod import inverse_kinematics_batch, within_stroke
 
     cfg, box, seed = setup(args, _check)
     g, cam = cfg.geometry, cfg.camera
@@ -219,9 +158,9 @@ def _figures(cfg, box, args, out) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from analysis.singularity import MEASURES, platform_jacobian_determinant, scan_measures
-    from models.io import save_figure_atomic
-    from models.so3 import rotation_from_rpy
+    from legvision.analysis.singularity import MEASURES, platform_jacobian_determinant, scan_measures
+    from legvision.models.io import save_figure_atomic
+    from legvision.models.so3 import rotation_from_rpy
 
     g, n = cfg.geometry, args.slice_resolution
     zc = 0.5 * (box.low[2] + box.high[2])

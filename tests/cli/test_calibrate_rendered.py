@@ -4,11 +4,11 @@ import json
 import numpy as np
 import pytest
 
-from analysis import calibration as cal
-from analysis.image_noise import estimate_from_tracked
-from diagrams.cli import main
-from models.calibration_file import load_calibration
-from models.errors import CalibrationError
+from legvision.analysis import calibration as cal
+from legvision.analysis.image_noise import estimate_from_tracked
+from legvision.cli.main import main
+from legvision.models.calibration_file import load_calibration
+from legvision.models.errors import CalibrationError
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +80,7 @@ def test_rendered_calibration_writes_the_geometric_outputs_and_frames(tmp_path, 
 
 def test_a_failed_rendered_calibration_leaves_no_folder(tmp_path, capsys, monkeypatch):
     pytest.importorskip("pydrake")
-    from analysis import image_noise
+    from legvision.analysis import image_noise
 
     def too_few(*args, **kwargs):
         raise CalibrationError("eq. (39) is singular for leg 3: tracked in 1 configuration(s) only")

@@ -12,7 +12,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from models.config import DEFAULT_CONFIG_TEXT, load_config
+    from legvision.models.config import DEFAULT_CONFIG_TEXT, load_config
 
     if args.print_config:
         print(DEFAULT_CONFIG_TEXT, end="")
@@ -25,8 +25,8 @@ def run(args) -> int:
 
 
 def describe(cfg) -> str:
-    from models.camera import observe_legs
-    from models.hexapod import inverse_jacobian_about, inverse_kinematics
+    from legvision.models.camera import observe_legs
+    from legvision.models.hexapod import inverse_jacobian_about, inverse_kinematics
 
     g, cam, raw = cfg.geometry, cfg.camera, cfg.raw
     home = g.home_pose()
@@ -53,10 +53,10 @@ def describe(cfg) -> str:
 
 
 def demo(cfg) -> str:
-    from models.camera import observe_legs
-    from models.hexapod import forward_kinematics, inverse_kinematics
-    from models.lines import direction_from_edges
-    from models.so3 import rotation_angle_between
+    from legvision.models.camera import observe_legs
+    from legvision.models.hexapod import forward_kinematics, inverse_kinematics
+    from legvision.models.lines import direction_from_edges
+    from legvision.models.so3 import rotation_angle_between
 
     g, cam = cfg.geometry, cfg.camera
     goal = cfg.goal_pose()

@@ -1,5 +1,5 @@
 """In-process runs of `legvision` commands for the analysis tests."""
-from diagrams.cli import main
+from legvision.cli.main import main
 
 
 def run(args, capsys):

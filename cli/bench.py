@@ -29,13 +29,13 @@ def time_control_step(cfg, steps: int) -> dict:
     from pydrake.common.value import AbstractValue
     from pydrake.math import RigidTransform
 
-    from diagrams.closed_loop import scenario_poses
-    from models.camera import observe_legs
-    from models.hexapod import inverse_kinematics
-    from systems.desired_leg_directions import desired_leg_directions
-    from systems.leg_camera import LegCamera
-    from systems.leg_direction_estimator import LegDirectionEstimator
-    from systems.leg_servo_controller import LegServoController
+    from legvision.diagrams.closed_loop import scenario_poses
+    from legvision.models.camera import observe_legs
+    from legvision.models.hexapod import inverse_kinematics
+    from legvision.systems.desired_leg_directions import desired_leg_directions
+    from legvision.systems.leg_camera import LegCamera
+    from legvision.systems.leg_direction_estimator import LegDirectionEstimator
+    from legvision.systems.leg_servo_controller import LegServoController
 
     g, cam = cfg.geometry, cfg.camera
     start, goal = scenario_poses(cfg)
@@ -91,8 +91,8 @@ def time_control_step(cfg, steps: int) -> dict:
 
 def pose_between(a, b, fraction: float):
     """The pose a fraction of the way from a to b (translation and rotation vector interpolated)."""
-    from models.pose import Pose
-    from models.so3 import rotation_from_rotvec, rotvec_from_rotation
+    from legvision.models.pose import Pose
+    from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
 
     w = rotvec_from_rotation(a.R.T @ b.R)
     return Pose(a.R @ rotation_from_rotvec(fraction * w), a.p + fraction * (b.p - a.p))
@@ -102,11 +102,12 @@ def run(args) -> int:
     import math
     import sys
 
-    from diagrams.closed_loop import simulate_closed_loop
-    from diagrams.plant import benchmark_bare_plant
-    from models.config import load_config
-    from models.errors import ConfigError
-    from models.io import check_output_file, to_json_text, write_json_atomic
+    from legvision.diagrams.closed_loop import simulate_closed_loop
+    from legvision.diagrams.plant import benchmark_bare_plant
+    from legvision.models.config import load_config
+    from legvision.models.errors import ConfigError
+    from legvision.models.io import to_json_text, write_json_atomic
+    from legvision.cli.common import check_output_file
 
     cfg = load_config(args.config)
     duration = float(cfg.raw["scenario"]["duration"] if args.duration is None else args.duration)
@@ -132,7 +133,7 @@ def run(args) -> int:
     steps = time_control_step(cfg, args.steps)
     rendered = None
     if args.rendered:
-        from analysis.image_noise import benchmark_rendered_frames
+        from legvision.analysis.image_noise import benchmark_rendered_frames
 
         sys.stderr.write(f"bench: rendered camera, {args.rendered} frames\n")
         rendered = benchmark_rendered_frames(cfg, frames=args.rendered)

@@ -31,7 +31,7 @@ def add_arguments(p):
 
 def parse_plan(text: str | None):
     """'1,2,3;2,3,4' -> ((0, 1, 2), (1, 2, 3)); raises CalibrationError on bad syntax."""
-    from models.errors import CalibrationError
+    from legvision.models.errors import CalibrationError
 
     if text is None:
         return None
@@ -47,12 +47,13 @@ def parse_plan(text: str | None):
 def run(args) -> int:
     import numpy as np
 
-    from analysis.cmd_singularity import checked_seed
-    from analysis.mechanism_experiment import run as run_experiment
-    from analysis.mechanism_report import report_markdown
-    from models.config import load_config
-    from models.errors import CalibrationError
-    from models.io import check_output_folder, to_json_text, write_json_atomic, write_text_atomic
+    from legvision.cli.common import checked_seed
+    from legvision.analysis.mechanism_experiment import run as run_experiment
+    from legvision.analysis.mechanism_report import report_markdown
+    from legvision.models.config import load_config
+    from legvision.models.errors import CalibrationError
+    from legvision.models.io import to_json_text, write_json_atomic, write_text_atomic
+    from legvision.cli.common import check_output_folder
 
     cfg = load_config(args.config)
     noise_deg = DEFAULT_NOISE_DEG if args.noise_deg is None else args.noise_deg

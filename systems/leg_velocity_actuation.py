@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from models.hexapod import HexapodGeometry
+from legvision.models.hexapod import HexapodGeometry
 
 # PD gains of each prismatic joint actuator (N/m, N.s/m), applied implicitly by SAP.
 # Measured in docs/plant.md (tracking error vs integrated target, 2 cm/s command).

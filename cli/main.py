@@ -11,19 +11,19 @@ import importlib
 import importlib.util
 import sys
 
-from models.errors import LegvisionError
+from legvision.models.errors import LegvisionError
 
 # (subcommand, module). A module that does not exist yet is skipped.
 COMMANDS = [
-    ("info", "diagrams.cmd_info"),
-    ("simulate", "diagrams.cmd_simulate"),
-    ("calibrate", "diagrams.cmd_calibrate"),
-    ("reproduce", "analysis.cmd_reproduce"),
-    ("stability", "analysis.cmd_stability"),
-    ("singularity", "analysis.cmd_singularity"),
-    ("calibrate-mechanism", "analysis.cmd_calibrate_mechanism"),
-    ("image-noise", "analysis.cmd_image_noise"),
-    ("bench", "analysis.cmd_bench"),
+    ("info", "legvision.cli.info"),
+    ("simulate", "legvision.cli.simulate"),
+    ("calibrate", "legvision.cli.calibrate"),
+    ("reproduce", "legvision.cli.reproduce"),
+    ("stability", "legvision.cli.stability"),
+    ("singularity", "legvision.cli.singularity"),
+    ("calibrate-mechanism", "legvision.cli.calibrate_mechanism"),
+    ("image-noise", "legvision.cli.image_noise"),
+    ("bench", "legvision.cli.bench"),
 ]
 
 

@@ -183,7 +183,7 @@ def test_bad_input_gives_one_line_and_exit_2(case, tmp_path):
         (tmp_path / name).write_text(text)
     before = _files(tmp_path)
     argv = shlex.split(case.replace("@", f"{tmp_path}/"))
-    proc = subprocess.run([sys.executable, "-m", "diagrams.cli", *argv], cwd=tmp_path, capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "legvision.cli.main", *argv], cwd=tmp_path, capture_output=True,
                           text=True, timeout=60)
     err = proc.stderr.strip().splitlines()
     assert "Traceback" not in proc.stderr, proc.stderr

@@ -30,11 +30,11 @@ def run(args) -> int:
     import math
     from dataclasses import replace
 
-    from analysis.cmd_singularity import checked_seed
-    from analysis.reproduce import ReproduceSettings, reproduce
-    from models.config import load_config
-    from models.errors import ConfigError
-    from models.io import check_output_folder
+    from legvision.cli.common import checked_seed
+    from legvision.analysis.reproduce import ReproduceSettings, reproduce
+    from legvision.models.config import load_config
+    from legvision.models.errors import ConfigError
+    from legvision.cli.common import check_output_folder
 
     cfg = load_config(args.config)
     seed = checked_seed(cfg, args.seed)
@@ -68,7 +68,7 @@ def check_resume_files(out) -> None:
     file fails in a second with one line, not after the servo runs (analysis.campaign's own checks)."""
     from pathlib import Path
 
-    from analysis.campaign import read_json_file, load_repetition
+    from legvision.analysis.campaign import read_json_file, load_repetition
 
     for manifest in sorted(Path(out).glob("campaigns/*/campaign.json")):
         method = read_json_file(manifest, "resume file")

@@ -49,11 +49,11 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from analysis.calibration import extremal_configurations
-    from analysis.campaign import check_campaign_inputs, run_campaign
-    from models.calibration_file import save_calibration
-    from models.config import load_config
-    from models.errors import ConfigError
+    from legvision.analysis.calibration import extremal_configurations
+    from legvision.analysis.campaign import check_campaign_inputs, run_campaign
+    from legvision.models.calibration_file import save_calibration
+    from legvision.models.config import load_config
+    from legvision.models.errors import ConfigError
 
     cfg = load_config(args.config)
     seed = cfg.seed if args.seed is None else args.seed
@@ -82,7 +82,7 @@ def run(args) -> int:
 
 def _report(args, s: dict, problem) -> None:
     if args.json:
-        from models.io import to_json_text
+        from legvision.models.io import to_json_text
 
         print(to_json_text(s), end="")
     else:
@@ -113,14 +113,14 @@ def run_rendered(args, cfg, seed: int) -> int:
     """--camera rendered: one calibration from tracked image edges, beside the geometric camera (Section VI-C)."""
     from pathlib import Path
 
-    from analysis.calibration import extremal_configurations
-    from analysis.campaign import campaign_manifest, prepare_campaign_dir, check_campaign_inputs, rep_path
-    from analysis.image_noise import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images, stderr_progress
-    from analysis.render_media import TrackedFramesRecorder
-    from diagrams.posed_legs_scene import PosedLegsScene
-    from models.calibration_file import save_calibration
-    from models.errors import ConfigError
-    from models.io import write_json_atomic
+    from legvision.analysis.calibration import extremal_configurations
+    from legvision.analysis.campaign import campaign_manifest, prepare_campaign_dir, check_campaign_inputs, rep_path
+    from legvision.analysis.image_noise import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images, stderr_progress
+    from legvision.analysis.render_media import TrackedFramesRecorder
+    from legvision.diagrams.posed_legs_scene import PosedLegsScene
+    from legvision.models.calibration_file import save_calibration
+    from legvision.models.errors import ConfigError
+    from legvision.models.io import write_json_atomic
 
     noise_deg = RENDERED_MATCHED_NOISE_DEG if args.noise_deg is None else args.noise_deg
     geometric_reps = 50 if args.reps is None else args.reps

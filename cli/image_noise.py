@@ -27,10 +27,10 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from analysis.cmd_singularity import checked_seed
-    from models.config import load_config
-    from models.errors import ConfigError
-    from models.io import check_output_folder
+    from legvision.cli.common import checked_seed
+    from legvision.models.config import load_config
+    from legvision.models.errors import ConfigError
+    from legvision.cli.common import check_output_folder
 
     if args.frames < 1:
         raise ConfigError(f"--frames must be at least 1, got {args.frames}")
@@ -43,10 +43,10 @@ def run(args) -> int:
 
     import numpy as np
 
-    from analysis import image_noise as imn
-    from analysis.render_media import annotate_frame, write_png
-    from diagrams.posed_legs_scene import PosedLegsScene
-    from models.io import write_json_atomic
+    from legvision.analysis import image_noise as imn
+    from legvision.analysis.render_media import annotate_frame, write_png
+    from legvision.diagrams.posed_legs_scene import PosedLegsScene
+    from legvision.models.io import write_json_atomic
 
     rng = np.random.default_rng(seed)
     poses = imn.random_reachable_poses(cfg, rng, args.frames)
@@ -69,7 +69,7 @@ def run(args) -> int:
     if args.closed_loop:
         summary["closed_loop"], results = imn.closed_loop_comparison(cfg, round(a, 4))
         imn.plot_E_sq(results, out / "E_sq.png")
-        from analysis.render_media import write_servo_media
+        from legvision.analysis.render_media import write_servo_media
 
         write_servo_media(cfg, results["rendered"], out / "servo_frames")
     write_json_atomic(out / "image_noise.json", summary)
@@ -81,7 +81,7 @@ def run(args) -> int:
 
 
 def _annotated(cfg, scene, X, path, annotate_frame, write_png):
-    from systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+    from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
     core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
     core.reset(X)
@@ -97,8 +97,8 @@ def _figure(cfg, poses, errors, amplitude_deg, rng, path):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from analysis.image_noise import model_angle_errors
-    from models.io import save_figure_atomic
+    from legvision.analysis.image_noise import model_angle_errors
+    from legvision.models.io import save_figure_atomic
 
     model = model_angle_errors(cfg, poses, np.deg2rad(amplitude_deg), rng)
     fig, ax = plt.subplots(figsize=(6.4, 3.6))

@@ -1,0 +1,1 @@
+"""The `legvision` command line: one module per command, over the library layers."""
