@@ -10,16 +10,29 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing as mp
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import as_completed as futures_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from distributed import as_completed
 
-from legvision.analysis.calibration import (METHODS, CalibrationProblem, crlb, estimate_linear, estimate_refined,
-                                  kinematic_edges, partial_mask, rms_point_error_bound)
+from legvision.analysis.calibration import (
+    METHODS,
+    CalibrationProblem,
+    crlb,
+    estimate_linear,
+    estimate_refined,
+    kinematic_edges,
+    partial_mask,
+    rms_point_error_bound,
+)
+from legvision.diagrams.calibration_procedure import record_extremal_edges
 from legvision.models.errors import ConfigError
 from legvision.models.io import write_json_atomic
 
@@ -48,7 +61,6 @@ def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: floa
     """
     q = problem.q
     if path == "diagram":
-        from legvision.diagrams.calibration_procedure import record_extremal_edges
 
         edges, q, _ = record_extremal_edges(cfg, problem, float(np.rad2deg(amplitude_rad)), repetition_seed(seed, rep))
     else:
@@ -183,7 +195,6 @@ def _connect_dask(address: str, timeout_s: float = 5.0):
 def _execute(problem, method, amplitude_rad, seed, todo, workers, client, on_done, path, cfg):
     """Run the repetitions `todo` (on the dask `client` if given), calling on_done(result) as chunks finish."""
     if client is not None:
-        from distributed import as_completed
 
         n_workers = max(1, sum(client.nthreads().values()))
         size = 1 if method == "refined" or path == "diagram" else max(1, math.ceil(len(todo) / n_workers))
@@ -200,8 +211,6 @@ def _execute(problem, method, amplitude_rad, seed, todo, workers, client, on_don
         for r in todo:
             on_done(run_repetition(problem, method, amplitude_rad, seed, r, path, cfg))
         return "in-process"
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed as futures_completed
 
     size = 1 if method == "refined" or path == "diagram" else math.ceil(len(todo) / workers)
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:

@@ -21,11 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from legvision.diagrams.closed_loop import simulate_closed_loop
+from legvision.diagrams.figures import error_history_figure
+from legvision.diagrams.posed_legs_scene import PosedLegsScene
 from legvision.models.camera import observe_legs
 from legvision.models.hexapod import leg_lengths, within_stroke
 from legvision.models.noise import perturb_unit_vectors
-from legvision.models.pose import Pose
-from legvision.models.so3 import rotation_from_rotvec
+from legvision.models.pose import Pose, small_motion
+from legvision.models.so3 import angle_between, rotation_from_rotvec
+from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
 FULLY_VISIBLE = 0.99  # share of the tube's silhouette showing its own label
 
@@ -46,15 +50,6 @@ def random_reachable_poses(cfg, rng: np.random.Generator, n: int, max_shift=0.04
     return poses
 
 
-def small_motion(X: Pose, rng: np.random.Generator, shift=0.003, angle_deg=0.3) -> Pose:
-    """X moved by a random twist of at most `shift` m and `angle_deg` deg (one camera period)."""
-    w = rng.normal(size=3)
-    w *= np.deg2rad(angle_deg) * rng.uniform() / np.linalg.norm(w)
-    d = rng.normal(size=3)
-    d *= shift * rng.uniform() / np.linalg.norm(d)
-    return Pose(rotation_from_rotvec(w) @ X.R, X.p + d)
-
-
 def visible_fraction(cfg, labels: np.ndarray, leg_label: int, p_CA, u_C, edges, length: float) -> float:
     """Share of sample points inside the leg's exact silhouette (2 px in from each edge) that show its label."""
     cam = cfg.camera
@@ -69,11 +64,6 @@ def visible_fraction(cfg, labels: np.ndarray, leg_label: int, p_CA, u_C, edges, 
     pts = np.round(np.concatenate(samples)).astype(int)
     ok = (pts[:, 0] >= 0) & (pts[:, 0] < cam.width) & (pts[:, 1] >= 0) & (pts[:, 1] < cam.height)
     return float(np.sum(labels[pts[ok, 1], pts[ok, 0]] == leg_label) / len(pts))
-
-
-def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle (rad) between unit vectors (..., 3)."""
-    return np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0))
 
 
 def line_errors(camera, measured: np.ndarray, exact: np.ndarray, mid_px: np.ndarray):
@@ -100,8 +90,6 @@ class FrameRecords:
 
 def measure_frames(cfg, poses, rng, progress=None, scene=None) -> FrameRecords:
     """Render and track each pose (prediction from a small random motion away); compare with eq. (15)-(16)."""
-    from legvision.diagrams.posed_legs_scene import PosedLegsScene
-    from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
 
     scene = scene or PosedLegsScene(cfg)
     g, cam = cfg.geometry, cfg.camera
@@ -199,103 +187,15 @@ def summarize(rec: FrameRecords) -> dict:
         "occluded_tracked_share": float(ov.sum() / max(occluded.sum(), 1)),
         "angle_error_deg_occluded_tracked": _stats_deg(angle[ov]),
         "occluded_tracked_min_shown_share": float(shown[ov].min()) if ov.any() else None,
-        "render_ms": _timing(rec.render_s),
-        "track_ms": _timing(rec.track_s),
-        "render_plus_track_ms": _timing(np.array(rec.render_s) + np.array(rec.track_s)),
+        "render_ms": timing_ms(rec.render_s),
+        "track_ms": timing_ms(rec.track_s),
+        "render_plus_track_ms": timing_ms(np.array(rec.render_s) + np.array(rec.track_s)),
     }
 
 
-def _timing(seconds) -> dict:
+def timing_ms(seconds) -> dict:
     ms = 1e3 * np.asarray(seconds, float)
     return {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "max": float(ms.max())}
-
-
-def rendered_extremal_edges(cfg, problem, scene=None, progress=None, on_frame=None):
-    """Tracked edges (n, 6, 2, 3), zeros where lost, and tracked flags (n, 6) of a CalibrationProblem's poses.
-
-    The tracker starts each configuration from its nominal pose (forward kinematics of the commanded
-    lengths, as the real robot would): the drop-in for analysis.calibration.kinematic_edges.
-    on_frame(k, rgba, TrackResult), if given, sees every rendered frame (annotated media).
-    """
-    from legvision.diagrams.posed_legs_scene import PosedLegsScene
-    from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
-
-    scene = scene or PosedLegsScene(cfg)
-    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
-    edges = np.zeros((problem.n, 6, 2, 3))
-    tracked = np.zeros((problem.n, 6), bool)
-    for k, X in enumerate(problem.X_WE):
-        core.reset(X)
-        rgba = scene.render(X)
-        res = core.track(rgba)
-        edges[k], tracked[k] = res.edges, res.valid
-        if on_frame:
-            on_frame(k, rgba, res)
-        if progress:
-            progress(k + 1, problem.n)
-    return edges, tracked
-
-
-def estimate_from_tracked(edges, tracked, q, method: str, radius: float, amplitude_rad: float, p_WA_design=None):
-    """^cA_i from tracked extremal edges (n, 6, 2, 3) with lost legs (tracked (n, 6) False).
-
-    linear: eq. (39) per leg on the configurations where that leg was tracked (a lost leg is left out,
-    never guessed); refined: the bundle adjustment (analysis.calibration.estimate_refined) on the
-    configurations with all six legs tracked, started from the linear estimate.
-    Returns (CalibrationEstimate, configurations used by the refined bundle or None).
-    """
-    from legvision.analysis.calibration import CalibrationEstimate, estimate_linear_batch, estimate_refined
-    from legvision.models.errors import CalibrationError
-
-    p_CA, cov = np.zeros((6, 3)), np.zeros((6, 3, 3))
-    for i in range(6):
-        H = edges[tracked[:, i], i]  # (m, 2, 3)
-        if np.linalg.matrix_rank(H.reshape(-1, 3)) < 3 or len(H) < 2:
-            raise CalibrationError(f"eq. (39) is singular for leg {i}: tracked in {len(H)} configuration(s) only")
-        A, C = estimate_linear_batch(H[:, None], radius)
-        p_CA[i], cov[i] = A[0], C[0]
-    linear = CalibrationEstimate("linear", p_CA, cov, {"configurations_per_leg": tracked.sum(0).tolist()})
-    if method == "linear":
-        return linear, None
-    full = tracked.all(axis=1)
-    if full.sum() < 3:
-        raise CalibrationError(f"the refined bundle needs 3 configurations with all six legs tracked, got {int(full.sum())}")
-    est = estimate_refined(edges[full], q[full], radius, amplitude_rad, initial=linear, p_WA_design=p_WA_design)
-    return est, np.flatnonzero(full)
-
-
-def rendered_calibration(cfg, rng, amplitude_deg: float, repetitions: int = 50, scene=None, progress=None) -> dict:
-    """Eq. (39) from tracked edges of the extremal configurations vs the geometric camera at `amplitude_deg`.
-
-    A leg lost in a configuration has zero edges there, which drop out of its least squares
-    (they add nothing to H^T H nor to the right-hand side of eq. 39).
-    """
-    from legvision.analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges, partial_mask
-
-    problem = extremal_configurations(cfg.geometry, cfg.camera)
-    edges, tracked = rendered_extremal_edges(cfg, problem, scene, progress)
-    if np.any(tracked.sum(0) < 3):
-        return {"configurations": problem.n, "error": f"legs tracked in fewer than 3 configurations: {np.flatnonzero(tracked.sum(0) < 3).tolist()}"}
-    p_CA = estimate_from_tracked(edges, tracked, problem.q, "linear", cfg.geometry.leg_radius, 0.0)[0].p_CA
-    err_rendered = 1e3 * np.linalg.norm(p_CA - problem.p_CA_true, axis=1)
-    geo = []
-    for _ in range(repetitions):
-        e = kinematic_edges(problem, np.deg2rad(amplitude_deg), rng)
-        seen = partial_mask(problem.visible)  # geometric camera with self-occlusion: its hidden legs left out
-        geo.append(1e3 * np.linalg.norm(estimate_linear_batch(e, cfg.geometry.leg_radius, seen)[0] - problem.p_CA_true, axis=1))
-    geo = np.array(geo)
-    return {
-        "configurations": problem.n,
-        "legs_tracked_per_configuration_min": int(tracked.sum(1).min()),
-        "configurations_tracked_per_leg": tracked.sum(0).tolist(),
-        "rendered_point_error_mm": err_rendered.tolist(),
-        "rendered_point_error_mm_max": float(err_rendered.max()),
-        "rendered_point_error_mm_rms": float(np.sqrt(np.mean(err_rendered**2))),
-        "geometric_noise_deg": amplitude_deg,
-        "geometric_repetitions": repetitions,
-        "geometric_point_error_mm_rms_median": float(np.median(np.sqrt(np.mean(geo**2, axis=1)))),
-        "geometric_point_error_mm_max_median": float(np.median(geo.max(axis=1))),
-    }
 
 
 def stderr_progress(label: str, every: int = 10):
@@ -310,7 +210,6 @@ def stderr_progress(label: str, every: int = 10):
 def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None) -> tuple[dict, dict]:
     """The default scenario servoed through rendered images, and through the geometric camera without
     noise and at `noise_deg` (the matching amplitude). Returns (summaries by name, results by name)."""
-    from legvision.diagrams.closed_loop import simulate_closed_loop
 
     runs = {
         "rendered": dict(camera="rendered"),
@@ -333,146 +232,6 @@ def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None)
 
 def plot_E_sq(results: dict, path) -> None:
     """E^T E (eq. 20) vs time, log scale, for each run (rendered images vs geometric camera)."""
-    from legvision.diagrams.figures import error_history_figure
 
     labelled = {f"{name} ({r.summary.get('camera_rate_hz', 0):g} Hz)": r for name, r in results.items()}
     error_history_figure(labelled, path, "Servo error: rendered images vs geometric camera")
-
-
-# Mean-matching amplitude of the Section VI-A model measured on the rendered images (docs/image_loop.md:
-# `legvision image-noise --frames 40`, default configuration): the edge noise assumed by
-# `legvision calibrate --camera rendered` for weighting (refined), the CRLB and the geometric comparison.
-RENDERED_MATCHED_NOISE_DEG = 0.03
-
-
-def calibrate_from_images(cfg, problem, method: str, assumed_noise_deg: float, seed: int, geometric_reps: int,
-                          progress=None, on_frame=None, scene=None) -> tuple[dict, dict]:
-    """Calibration (eq. 39, or the refined bundle) from rendered images of the extremal configurations.
-
-    The images and the tracker are deterministic, so this is ONE repetition; beside it, a campaign of
-    `geometric_reps` repetitions of the geometric camera at `assumed_noise_deg` (the matched
-    amplitude). Returns (summary in the format of analysis.campaign.summarize plus the rendered
-    and geometric figures, repetition 0 as written by analysis.campaign).
-    """
-    from legvision.analysis.campaign import run_campaign, summarize
-
-    t0 = time.perf_counter()
-    edges, tracked = rendered_extremal_edges(cfg, problem, scene=scene, progress=progress, on_frame=on_frame)
-    amplitude = float(np.deg2rad(assumed_noise_deg))
-    est, bundle_configs = estimate_from_tracked(edges, tracked, problem.q, method, cfg.geometry.leg_radius,
-                                                amplitude, p_WA_design=cfg.geometry.p_WA)
-    err = est.p_CA - problem.p_CA_true
-    rep = {"rep": 0, "method": method, "p_CA": est.p_CA, "p_CA_std": est.p_CA_std,
-           "point_error_m": np.linalg.norm(err, axis=1), "max_component_error_m": float(np.max(np.abs(err))),
-           "tracked": tracked}
-    if method == "refined":
-        rep["joint_offsets_m"] = est.extra["joint_offsets"]
-        rep["iterations"] = est.extra["iterations"]
-    wall = time.perf_counter() - t0
-    summary = summarize(problem, method, assumed_noise_deg, seed, [rep])
-    geo = run_campaign(problem, method, assumed_noise_deg, geometric_reps, seed, progress=False).summary
-    summary.update({
-        "camera": "rendered",
-        "path": "kinematic",
-        "backend": "in-process",
-        "noise_deg_meaning": "assumed edge noise (matched amplitude of the rendered images): CRLB, refined weights, geometric comparison",
-        "repetitions_note": "rendered images and the tracker are deterministic: one repetition; --reps sets the geometric comparison's",
-        "point_error_mm": (1e3 * rep["point_error_m"]).tolist(),
-        "configurations_tracked_per_leg": tracked.sum(0).tolist(),
-        "configurations_with_all_legs_tracked": int(tracked.all(axis=1).sum()),
-        "refined_bundle_configurations": None if bundle_configs is None else len(bundle_configs),
-        "geometric_at_matched_noise": {k: geo[k] for k in ("noise_deg", "reps", "median_point_error_mm", "rms_point_error_mm",
-                                                           "median_max_component_error_mm", "worst_component_error_mm",
-                                                           "crlb_rms_point_error_mm")},
-        "wall_time_s": wall,
-        "seconds_per_configuration": wall / problem.n,
-    })
-    return summary, rep
-
-
-def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = True, progress=None) -> dict:
-    """Render + tracking time per frame in the closed loop's own systems (diagrams.rendered_camera).
-
-    The plant is posed along the straight path from the start to the goal of the default scenario
-    (`frames` camera frames); each frame is one periodic update of the tracker, timed as the render of
-    its input image and the tracking. Also the mean angle error of the tracked h^e (eq. 15-16) and the
-    share of the image rendered.
-    """
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
-
-    from legvision.diagrams.closed_loop import scenario_poses
-    from legvision.diagrams.plant import add_actuated_hexapod
-    from legvision.diagrams.rendered_camera import add_rendered_leg_camera
-    from legvision.models.so3 import rotvec_from_rotation
-
-    start, goal = scenario_poses(cfg)
-    builder = DiagramBuilder()
-    hexapod = add_actuated_hexapod(builder, cfg)
-    source = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
-    builder.Connect(source.get_output_port(), hexapod.command_input)
-    cam = add_rendered_leg_camera(builder, hexapod, cfg, start_pose=start, region_of_interest=region_of_interest)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    tracker, tracker_context = cam.tracker, cam.tracker.GetMyContextFromRoot(context)
-    image_port = tracker.get_input_port(0)
-    w = rotvec_from_rotation(goal.R @ start.R.T)
-    render_s, track_s, errors, share = [], [], [], []
-    for k in range(frames):
-        s = k / max(frames - 1, 1)
-        X = Pose(rotation_from_rotvec(s * w) @ start.R, start.p + s * (goal.p - start.p))
-        hexapod.set_initial_pose(context, X)
-        t0 = time.perf_counter()
-        image = image_port.Eval(tracker_context)
-        t1 = time.perf_counter()
-        update = tracker.EvalUniquePeriodicDiscreteUpdate(tracker_context)  # tracks the (cached) image
-        t2 = time.perf_counter()
-        tracker_context.SetDiscreteState(update.value())
-        render_s.append(t1 - t0)
-        track_s.append(t2 - t1)
-        share.append(image.width() * image.height() / (cfg.camera.width * cfg.camera.height))
-        edges = cam.leg_edges_output.Eval(tracker_context).reshape(6, 2, 3)
-        valid = cam.leg_visibility_output.Eval(tracker_context) > 0.5
-        exact = observe_legs(cfg.geometry, cfg.camera, X).edges
-        errors += angle_between(edges[valid], exact[valid]).ravel().tolist()
-        if progress:
-            progress(k + 1, frames)
-    return {"frames": frames, "region_of_interest": region_of_interest,
-            "render_ms": _timing(render_s), "track_ms": _timing(track_s),
-            "render_plus_track_ms": _timing(np.array(render_s) + np.array(track_s)),
-            "rendered_image_share_mean": float(np.mean(share)),
-            "tracked_edges": len(errors), "angle_error_deg_mean": float(np.degrees(np.mean(errors))) if errors else None}
-
-
-def bench_main(argv=None) -> int:
-    """`python -m analysis.image_noise [--frames N] [--full-image] [--out FILE]`: render + tracking per frame."""
-    import argparse
-    import json
-
-    from legvision.models.config import load_config
-    from legvision.models.io import write_json_atomic
-
-    p = argparse.ArgumentParser(prog="python -m analysis.image_noise",
-                                description="Render + tracking time per frame of the rendered camera (closed-loop systems).")
-    p.add_argument("--frames", type=int, default=30, help="frames along the default scenario's path (default: 30)")
-    p.add_argument("--full-image", action="store_true", help="also time the whole-image render (no region of interest)")
-    p.add_argument("--config", default=None, help="configuration file (default: models/default_config.toml)")
-    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON result to FILE")
-    args = p.parse_args(argv)
-    if args.frames < 1:
-        p.error("--frames must be at least 1")
-    cfg = load_config(args.config)
-    with open("/proc/loadavg") as f:
-        load = f.read().split()[:3]
-    result = {"load_average_before": [float(v) for v in load],
-              "region_of_interest": benchmark_rendered_frames(cfg, args.frames, True)}
-    if args.full_image:
-        result["full_image"] = benchmark_rendered_frames(cfg, args.frames, False)
-    print(json.dumps(result, indent=1))
-    if args.out:
-        write_json_atomic(args.out, result)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(bench_main())

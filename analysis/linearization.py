@@ -16,16 +16,21 @@ P34 > 0 (positive symmetric part) implies they all have negative real parts.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.systems.analysis import Simulator
+from scipy.optimize import linear_sum_assignment
 
 from legvision.analysis.stability import stacked_N_T
+from legvision.diagrams.closed_loop import build_closed_loop, resolve_legs
 from legvision.models.camera import CameraModel
 from legvision.models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
 from legvision.models.vision_kinematics import inverse_differential_kinematics, leg_errors, servo_twist
+from legvision.systems.leg_servo_controller import GainSchedule
 
 
 @dataclass(frozen=True)
@@ -179,7 +184,6 @@ def drake_loop_response(loop, goal: Pose, x: np.ndarray, times) -> np.ndarray:
     (ActuatedHexapod.set_initial_pose: joints, zero velocities, actuator target = q), the
     controller's held command is zero, and the camera samples at t = 0 (initialization).
     """
-    from pydrake.systems.analysis import Simulator
 
     context = loop.diagram.CreateDefaultContext()
     loop.hexapod.set_initial_pose(context, pose_from_chart(goal, x))
@@ -206,10 +210,7 @@ def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose
     eigenvalues z^k give rates ln(z^k)/(kT), to compare with ln(1 - lambda T)/T (ideal sampled loop)
     and -lambda (continuous loop). Differences cancel the common motion (sag under gravity).
     """
-    import time
 
-    from legvision.diagrams.closed_loop import build_closed_loop, resolve_legs
-    from legvision.systems.leg_servo_controller import GainSchedule
 
     if settle_periods < 1 or window_periods < 1 or not (np.isfinite(step) and step > 0):
         raise ValueError("settle_periods and window_periods must be >= 1 and step > 0")
@@ -243,7 +244,6 @@ def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose
 
 def matched_difference(a: np.ndarray, b: np.ndarray) -> float:
     """Largest |a_i - b_pi(i)| over the pairing pi of two eigenvalue sets that minimizes the total distance."""
-    from scipy.optimize import linear_sum_assignment
 
     cost = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
     rows, cols = linear_sum_assignment(cost)

@@ -7,11 +7,14 @@ poses and leg edges: a few annotated PNG frames and a GIF of the servo seen by t
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import cv2
 import numpy as np
+from PIL import Image
 
+from legvision.diagrams.posed_legs_scene import PosedLegsScene
 from legvision.models.io import write_bytes_atomic
 from legvision.models.lines import direction_from_edges
 
@@ -59,9 +62,7 @@ def write_png(path: str | Path, rgb: np.ndarray) -> Path:
 
 def write_gif(path: str | Path, frames: list[np.ndarray], fps: float, scale: float = 0.5) -> Path:
     """Animated GIF (Pillow, shipped with matplotlib) of RGB frames, downscaled by `scale`."""
-    import io
 
-    from PIL import Image
 
     images = [Image.fromarray(cv2.resize(f, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)) for f in frames]
     images = [im.convert("P", palette=Image.ADAPTIVE, colors=64) for im in images]
@@ -77,7 +78,6 @@ def write_servo_media(cfg, result, out_dir: str | Path, n_frames: int = 4, gif_f
     Frames are re-rendered from result.platform_poses; edges and visibility are the logged
     `leg_edges`/`leg_visibility` signals (the tracker's output at the same sample).
     """
-    from legvision.diagrams.posed_legs_scene import PosedLegsScene
 
     out_dir = Path(out_dir)
     scene = PosedLegsScene(cfg)

@@ -18,6 +18,8 @@ import numpy as np
 
 from legvision.analysis.calibration import extremal_configurations
 from legvision.analysis.campaign import run_campaign
+from legvision.diagrams.closed_loop import simulate_closed_loop
+from legvision.diagrams.figures import error_history_figure, joint_velocity_figure, leg_error_figure, trajectory_figure
 from legvision.models.io import save_figure_atomic, write_json_atomic, write_text_atomic
 
 NOISE_LEVELS_DEG = (0.01, 0.05, 0.1)
@@ -71,7 +73,6 @@ def _figure():
 
 def fig10(runs: dict, path: Path):
     """Fig. 10: E^T E against time for each noise amplitude (calibrated ^cA_i)."""
-    from legvision.diagrams.figures import error_history_figure
 
     error_history_figure({f"{noise:g} deg": r for noise, r in runs.items()}, path,
                          "Fig. 10: robustness to noise (servo with the calibrated cA_i)")
@@ -97,8 +98,6 @@ def calibration_error_figure(campaigns: dict, path: Path):
 
 def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), progress: bool = True) -> dict:
     """Run Sections VI-B, C, D and Fig. 10; write report.md, reproduce.json and the figures."""
-    from legvision.diagrams.closed_loop import simulate_closed_loop
-    from legvision.diagrams.figures import joint_velocity_figure, leg_error_figure, trajectory_figure
 
     out = Path(out_dir)
     t0 = time.perf_counter()

@@ -17,13 +17,14 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from legvision.analysis.stability import WorkspaceBox, sample_reachable_poses, stacked_N_T
 from legvision.models.camera import CameraModel
 from legvision.models.errors import ConfigError
 from legvision.models.hexapod import HexapodGeometry, inverse_jacobian_about, inverse_kinematics_batch, within_stroke
 from legvision.models.pose import Pose
-from legvision.models.so3 import rotation_from_rotvec, rotation_from_rpy, rotvec_from_rotation
+from legvision.models.so3 import rotation_from_rotvec, rotation_from_rpy, rotvec_from_rotation, skew
 from legvision.models.vision_kinematics import inverse_differential_kinematics
 
 MEASURES = ("D_inv_camera", "D_platform", "N_camera")
@@ -40,7 +41,6 @@ def shift_twist_reference(J: np.ndarray, p_new_old: np.ndarray) -> np.ndarray:
 
     v_old = v_new + omega x p_new_old, where p_new_old (..., 3) goes from the new point to the old one.
     """
-    from legvision.models.so3 import skew
 
     Jv, Jw = J[..., :3], J[..., 3:]
     return np.concatenate([Jv, Jw - Jv @ skew(p_new_old)], axis=-1)
@@ -170,7 +170,6 @@ def direction_ambiguity_search(
     Returns (best reachable candidate or None, best candidate of any reach or None, number of
     solves, number of solves that came back to the target), best = smallest direction mismatch.
     """
-    from scipy.optimize import least_squares
 
     R1s, p1s = sample_reachable_poses(geometry, box, n_targets, rng)
     R0s, p0s = sample_reachable_poses(geometry, box, n_targets * n_starts, rng)

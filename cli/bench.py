@@ -6,7 +6,7 @@ DESCRIPTION = (
     "Runs the default Section VI-B scenario (no Meshcat) and the bare plant (plant + actuation, zero "
     "command) for --duration simulated seconds, best of --repeat runs, and times one control step of "
     "each LeafSystem (camera sample, direction estimate, servo update). Prints a table, or JSON with --json; "
-    "--out FILE also writes it. Uses one core; run it on an idle machine for meaningful numbers."
+    "--out DIR also writes DIR/bench.json. Uses one core; run it on an idle machine for meaningful numbers."
 )
 
 
@@ -15,99 +15,24 @@ def add_arguments(p):
     p.add_argument("--repeat", type=int, default=1, metavar="N", help="runs of each benchmark; the fastest is reported (default: %(default)s)")
     p.add_argument("--steps", type=int, default=500, metavar="N", help="calls per LeafSystem timing (default: %(default)s)")
     p.add_argument("--rendered", type=int, default=0, metavar="FRAMES",
-                   help="also time render + tracking of the rendered camera (issue 7) over FRAMES frames along the "
+                   help="also time render + tracking of the rendered camera over FRAMES frames along the "
                         "default path, region of interest on (about 0.1 s per frame; default: skip)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.add_argument("--out", metavar="FILE", help="also write the results as JSON to FILE")
-
-
-def time_control_step(cfg, steps: int) -> dict:
-    """Mean wall time (ms) of one camera sample, one direction estimate and one servo update, at a pose near the goal."""
-    import time
-
-    import numpy as np
-    from pydrake.common.value import AbstractValue
-    from pydrake.math import RigidTransform
-
-    from legvision.diagrams.closed_loop import scenario_poses
-    from legvision.models.camera import observe_legs
-    from legvision.models.hexapod import inverse_kinematics
-    from legvision.systems.desired_leg_directions import desired_leg_directions
-    from legvision.systems.leg_camera import LegCamera
-    from legvision.systems.leg_direction_estimator import LegDirectionEstimator
-    from legvision.systems.leg_servo_controller import LegServoController
-
-    g, cam = cfg.geometry, cfg.camera
-    start, goal = scenario_poses(cfg)
-    X = pose_between(start, goal, 0.5)
-    obs = observe_legs(g, cam, X)
-    q, _ = inverse_kinematics(g, X)
-
-    camera = LegCamera(g, cam, 0.05, 50.0, 0, 1)
-    camera_context = camera.CreateDefaultContext()
-    camera.GetInputPort("body_poses").FixValue(camera_context, AbstractValue.Make([RigidTransform(), X.to_drake()]))
-    estimator = LegDirectionEstimator(g, cam)
-    estimator_context = estimator.CreateDefaultContext()
-    estimator.GetInputPort("leg_visibility").FixValue(estimator_context, np.ones(6))
-    controller = LegServoController(cam.X_CW.apply(g.p_WA), g)
-    controller_context = controller.CreateDefaultContext()
-    for name, value in (("leg_directions", obs.u_C.reshape(18)), ("leg_validity", np.ones(6)),
-                        ("desired_leg_directions", desired_leg_directions(g, cam, goal).reshape(18)), ("leg_lengths", q)):
-        controller.GetInputPort(name).FixValue(controller_context, value)
-
-    def mean_ms(fn) -> float:
-        fn()
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            fn()
-        return 1e3 * (time.perf_counter() - t0) / steps
-
-    edges = obs.edges.reshape(36).copy()
-
-    def estimate():
-        edges[0] += 1e-12  # a new input each call, as in the loop (invalidates the estimator's cache entry)
-        estimator.GetInputPort("leg_edges").FixValue(estimator_context, edges)
-        estimator.GetOutputPort("leg_directions").Eval(estimator_context)
-        estimator.GetOutputPort("leg_validity").Eval(estimator_context)
-
-    poses = AbstractValue.Make([RigidTransform(), X.to_drake()])
-    lengths = q.copy()
-
-    def sample():
-        camera.GetInputPort("body_poses").FixValue(camera_context, poses)  # invalidates the cached update
-        camera.EvalUniquePeriodicDiscreteUpdate(camera_context)
-
-    def servo():
-        lengths[0] += 1e-12
-        controller.GetInputPort("leg_lengths").FixValue(controller_context, lengths)
-        controller.EvalUniquePeriodicDiscreteUpdate(controller_context)
-
-    camera_ms = mean_ms(sample)
-    estimator_ms = mean_ms(estimate)
-    controller_ms = mean_ms(servo)
-    return {"camera_sample_ms": camera_ms, "direction_estimate_ms": estimator_ms, "servo_update_ms": controller_ms,
-            "control_step_ms": camera_ms + estimator_ms + controller_ms}
-
-
-def pose_between(a, b, fraction: float):
-    """The pose a fraction of the way from a to b (translation and rotation vector interpolated)."""
-    from legvision.models.pose import Pose
-    from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
-
-    w = rotvec_from_rotation(a.R.T @ b.R)
-    return Pose(a.R @ rotation_from_rotvec(fraction * w), a.p + fraction * (b.p - a.p))
+    p.add_argument("--actuation", action="store_true",
+                   help="also measure the leg actuation's tracking, ball-constraint violation and FK agreement (docs/plant.md)")
+    p.add_argument("--out", metavar="DIR", help="also write the results to DIR/bench.json")
 
 
 def run(args) -> int:
     import math
     import sys
 
+    from legvision.cli.common import check_output_folder
     from legvision.diagrams.closed_loop import simulate_closed_loop
-    from legvision.diagrams.plant import benchmark_bare_plant
+    from legvision.analysis.bench import benchmark_bare_plant, benchmark_rendered_frames, measure_actuation, time_control_step
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text, write_json_atomic
-    from legvision.cli.common import check_output_file
 
     cfg = load_config(args.config)
     duration = float(cfg.raw["scenario"]["duration"] if args.duration is None else args.duration)
@@ -118,7 +43,7 @@ def run(args) -> int:
     if args.rendered < 0:
         raise ConfigError(f"--rendered must be a number of frames >= 0, got {args.rendered}")
     if args.out:
-        check_output_file(args.out)
+        check_output_folder(args.out)
     closed, bare = None, None
     for k in range(args.repeat):
         sys.stderr.write(f"bench: closed loop, run {k + 1}/{args.repeat} ({duration:g} s simulated)\n")
@@ -133,8 +58,6 @@ def run(args) -> int:
     steps = time_control_step(cfg, args.steps)
     rendered = None
     if args.rendered:
-        from legvision.analysis.image_noise import benchmark_rendered_frames
-
         sys.stderr.write(f"bench: rendered camera, {args.rendered} frames\n")
         rendered = benchmark_rendered_frames(cfg, frames=args.rendered)
     samples = closed["samples"]
@@ -153,9 +76,13 @@ def run(args) -> int:
         "closed_loop_fitted_decay_rate": closed["fitted_decay_rate"],
         "repeat": args.repeat,
         "rendered_camera": rendered,
+        "actuation": None,
     }
+    if args.actuation:
+        sys.stderr.write("bench: actuation tracking (three bare-plant runs)\n")
+        result["actuation"] = measure_actuation(cfg)
     if args.out:
-        write_json_atomic(args.out, result)
+        write_json_atomic(f"{args.out}/bench.json", result)
     if args.json:
         print(to_json_text(result), end="")
     else:

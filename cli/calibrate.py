@@ -114,8 +114,9 @@ def run_rendered(args, cfg, seed: int) -> int:
     from pathlib import Path
 
     from legvision.analysis.calibration import extremal_configurations
-    from legvision.analysis.campaign import campaign_manifest, prepare_campaign_dir, check_campaign_inputs, rep_path
-    from legvision.analysis.image_noise import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images, stderr_progress
+    from legvision.analysis.campaign import campaign_manifest, check_campaign_inputs, prepare_campaign_dir, rep_path
+    from legvision.analysis.image_noise import stderr_progress
+    from legvision.analysis.rendered_calibration import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images
     from legvision.analysis.render_media import TrackedFramesRecorder
     from legvision.diagrams.posed_legs_scene import PosedLegsScene
     from legvision.models.calibration_file import save_calibration

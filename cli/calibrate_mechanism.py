@@ -47,13 +47,12 @@ def parse_plan(text: str | None):
 def run(args) -> int:
     import numpy as np
 
-    from legvision.cli.common import checked_seed
     from legvision.analysis.mechanism_experiment import run as run_experiment
     from legvision.analysis.mechanism_report import report_markdown
+    from legvision.cli.common import check_output_folder, checked_seed
     from legvision.models.config import load_config
     from legvision.models.errors import CalibrationError
     from legvision.models.io import to_json_text, write_json_atomic, write_text_atomic
-    from legvision.cli.common import check_output_folder
 
     cfg = load_config(args.config)
     noise_deg = DEFAULT_NOISE_DEG if args.noise_deg is None else args.noise_deg

@@ -27,10 +27,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from legvision.cli.common import checked_seed
+    from legvision.cli.common import check_output_folder, checked_seed
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
-    from legvision.cli.common import check_output_folder
 
     if args.frames < 1:
         raise ConfigError(f"--frames must be at least 1, got {args.frames}")
@@ -44,6 +43,7 @@ def run(args) -> int:
     import numpy as np
 
     from legvision.analysis import image_noise as imn
+    from legvision.analysis.rendered_calibration import rendered_calibration
     from legvision.analysis.render_media import annotate_frame, write_png
     from legvision.diagrams.posed_legs_scene import PosedLegsScene
     from legvision.models.io import write_json_atomic
@@ -62,7 +62,7 @@ def run(args) -> int:
     summary["matching"] = imn.matching_amplitude(cfg, poses, errors, rng)
     a = summary["matching"]["matching_noise_deg_mean"]
     if not args.no_calibration:
-        summary["calibration"] = imn.rendered_calibration(cfg, rng, a, scene=scene,
+        summary["calibration"] = rendered_calibration(cfg, rng, a, scene=scene,
                                                           progress=imn.stderr_progress("image-noise: calibration"))
     summary.update(frames=len(poses), seed=seed, config=cfg.source,
                    camera={"width": cfg.camera.width, "height": cfg.camera.height, "fx": cfg.camera.fx})

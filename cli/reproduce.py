@@ -30,11 +30,10 @@ def run(args) -> int:
     import math
     from dataclasses import replace
 
-    from legvision.cli.common import checked_seed
     from legvision.analysis.reproduce import ReproduceSettings, reproduce
+    from legvision.cli.common import check_output_folder, checked_seed
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
-    from legvision.cli.common import check_output_folder
 
     cfg = load_config(args.config)
     seed = checked_seed(cfg, args.seed)
@@ -68,7 +67,7 @@ def check_resume_files(out) -> None:
     file fails in a second with one line, not after the servo runs (analysis.campaign's own checks)."""
     from pathlib import Path
 
-    from legvision.analysis.campaign import read_json_file, load_repetition
+    from legvision.analysis.campaign import load_repetition, read_json_file
 
     for manifest in sorted(Path(out).glob("campaigns/*/campaign.json")):
         method = read_json_file(manifest, "resume file")

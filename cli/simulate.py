@@ -85,11 +85,11 @@ def run(args) -> int:
     import time
     from pathlib import Path
 
+    from legvision.cli.common import check_output_folder
     from legvision.models.calibration_file import load_calibration
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text
-    from legvision.cli.common import check_output_folder
 
     cfg = config_with_overrides(load_config(args.config), args)
     legs = parse_legs(args.legs) if args.legs is not None else None
@@ -97,8 +97,13 @@ def run(args) -> int:
     out = Path(args.out)
     check_output_folder(out)  # models.io: tries to write, so it also holds for root and /proc
 
-    from legvision.diagrams.closed_loop import (check_run_parameters, check_scenario, resolve_legs, scenario_poses,
-                                      simulate_closed_loop)
+    from legvision.diagrams.closed_loop import (
+        check_run_parameters,
+        check_scenario,
+        resolve_legs,
+        scenario_poses,
+        simulate_closed_loop,
+    )
 
     # Fail fast (one line, nothing written, no server started) on bad values or an impossible scenario.
     check_run_parameters(

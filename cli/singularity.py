@@ -54,7 +54,13 @@ def _check(args):
 
 
 def run(args) -> int:
-    from legvision.analysis.singularity import MEASURES, direction_ambiguity_search, pose_grid, scan_measures, summarize_scan
+    from legvision.analysis.singularity import (
+        MEASURES,
+        direction_ambiguity_search,
+        pose_grid,
+        scan_measures,
+        summarize_scan,
+    )
     from legvision.models.errors import ConfigError
     from legvision.models.hexapod import inverse_kinematics_batch, within_stroke
 

@@ -15,10 +15,15 @@ import sys
 import time
 
 import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ZeroOrderHold
 
+from legvision.diagrams.plant import add_actuated_hexapod
 from legvision.models.calibration_problem import CalibrationProblem
-from legvision.systems.extremal_leg_command import ExtremalLegCommand
 from legvision.models.errors import VisibilityError
+from legvision.systems.extremal_leg_command import ExtremalLegCommand
+from legvision.systems.leg_camera import LegCamera
 
 DWELL_S = 1.2  # time per configuration: 0.7 s of travel at V_MAX, then settling
 SETTLE_READ_S = 0.05  # read the held samples this long after they were taken, before the next move starts
@@ -33,12 +38,7 @@ def record_extremal_edges(cfg, problem: CalibrationProblem, noise_deg: float, se
     for hidden legs, as kinematic_edges marks them. Raises VisibilityError if a leg that the problem's
     mask (problem.seen) expects visible is not visible when its configuration is recorded.
     """
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ZeroOrderHold
 
-    from legvision.diagrams.plant import add_actuated_hexapod
-    from legvision.systems.leg_camera import LegCamera
 
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg, max_leg_speed=V_MAX)  # a drive fast enough for the schedule

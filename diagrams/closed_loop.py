@@ -15,12 +15,22 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.geometry import Box, MeshcatVisualizer, MeshcatVisualizerParams, Rgba
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
 
+from legvision.diagrams.plant import add_actuated_hexapod
+from legvision.models.camera import observe_legs
 from legvision.models.errors import ConfigError, KinematicsError, VisibilityError
 from legvision.models.hexapod import inverse_kinematics, within_stroke
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_angle_between
 from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
+from legvision.systems.desired_leg_directions import DesiredLegDirections, desired_leg_directions
+from legvision.systems.leg_camera import LegCamera
+from legvision.systems.leg_direction_estimator import LegDirectionEstimator
+from legvision.systems.leg_servo_controller import GainSchedule, LegServoController, check_leg_selection
 
 # N^T at the goal is called singular below this ratio of its extreme singular values.
 SINGULAR_RCOND = 1e-6
@@ -58,14 +68,12 @@ def scenario_poses(cfg) -> tuple[Pose, Pose]:
 
 def resolve_legs(cfg, legs=None) -> tuple[int, ...]:
     """The servoed legs: `legs` or the configuration's, checked (at least three, distinct, 0..5)."""
-    from legvision.systems.leg_servo_controller import check_leg_selection
 
     return check_leg_selection(cfg.raw["controller"]["legs"] if legs is None else legs)
 
 
 def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
     """sigma_min / sigma_max of the stacked N^T (eq. 27, 29) at the goal, with the servoed legs."""
-    from legvision.systems.desired_leg_directions import desired_leg_directions
 
     q, _ = inverse_kinematics(cfg.geometry, goal)
     u_d = desired_leg_directions(cfg.geometry, cfg.camera, goal)
@@ -77,7 +85,6 @@ def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
 
 def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> float:
     """Raise a LegvisionError naming the cause if the run cannot work; return N^T's rcond at the goal."""
-    from legvision.models.camera import observe_legs
 
     g = cfg.geometry
     for name, pose in (("start", start), ("goal", goal)):
@@ -147,8 +154,6 @@ class ClosedLoopDiagram:
 
 def show_leg_camera(meshcat, camera, target_W) -> None:
     """Draw the leg camera (a box along its optical axis) and view the scene from behind its shoulder."""
-    from pydrake.geometry import Box, Rgba
-    from pydrake.math import RigidTransform
 
     X_WC = camera.X_WC.to_drake()
     meshcat.SetObject("leg_camera/body", Box(0.06, 0.05, 0.09), Rgba(0.15, 0.35, 0.8, 1.0))
@@ -163,13 +168,7 @@ def show_leg_camera(meshcat, camera, target_W) -> None:
 def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joint_sensors: bool, noise_deg: float,
                       seed: int, camera: str = "geometric", meshcat=None, start: Pose | None = None) -> ClosedLoopDiagram:
     """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired."""
-    from pydrake.systems.framework import DiagramBuilder
 
-    from legvision.diagrams.plant import add_actuated_hexapod
-    from legvision.systems.desired_leg_directions import DesiredLegDirections
-    from legvision.systems.leg_camera import LegCamera
-    from legvision.systems.leg_direction_estimator import LegDirectionEstimator
-    from legvision.systems.leg_servo_controller import LegServoController
 
     g = cfg.geometry
     builder = DiagramBuilder()
@@ -202,7 +201,6 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joi
     builder.Connect(controller.GetOutputPort("leg_velocity_command"), hexapod.command_input)
     visualizer = None
     if meshcat is not None:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
         visualizer = MeshcatVisualizer.AddToBuilder(builder, hexapod.scene_graph, meshcat,
                                                     MeshcatVisualizerParams(publish_period=1.0 / 30.0))
@@ -231,7 +229,6 @@ class ClosedLoopRun:
 def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress: bool = False,
                 realtime_rate: float | None = None, meshcat=None, record_html: bool = False) -> ClosedLoopRun:
     """Simulate from `start` for `duration` s, sampling every logged port once per camera period."""
-    from pydrake.systems.analysis import Simulator
 
     hexapod = loop.hexapod
     simulator = Simulator(loop.diagram)
@@ -287,7 +284,6 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
     (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr),
     realtime_rate (pace the simulation, e.g. 1.0 to watch it live in Meshcat).
     """
-    from legvision.systems.leg_servo_controller import GainSchedule
 
     ctrl_cfg = cfg.raw["controller"]
     noise_deg = cfg.noise_deg if noise_deg is None else float(noise_deg)

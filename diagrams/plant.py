@@ -11,7 +11,6 @@ actuation (diagrams/actuation.py) and returns an `ActuatedHexapod` (docs/interfa
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,10 +18,8 @@ from pydrake.geometry import Box, Cylinder, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ApplyMultibodyPlantConfig, MultibodyPlantConfig
-from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UniversalJoint, UnitInertia
+from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UnitInertia, UniversalJoint
 
-from legvision.systems.leg_encoders import LegEncoders
-from legvision.systems.leg_velocity_actuation import DEFAULT_KD, DEFAULT_KP, DEFAULT_MAX_LEG_SPEED, LegVelocityActuation, set_pd_gains
 from legvision.models.errors import KinematicsError
 from legvision.models.hexapod import HexapodGeometry, inverse_kinematics, within_stroke
 from legvision.models.occlusion import (
@@ -38,6 +35,14 @@ from legvision.models.occlusion import (
 )
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rotvec
+from legvision.systems.leg_encoders import LegEncoders
+from legvision.systems.leg_velocity_actuation import (
+    DEFAULT_KD,
+    DEFAULT_KP,
+    DEFAULT_MAX_LEG_SPEED,
+    LegVelocityActuation,
+    set_pd_gains,
+)
 
 # Visual layout (m, in models/occlusion.py: the geometric camera's occlusion model uses the same
 # shapes) and colours (RGBA). The observed cylinder is the tube: radius leg_radius,
@@ -251,129 +256,3 @@ def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAU
         pistons=parts["pistons"],
         R_WF=parts["R_WF"],
     )
-
-
-@dataclass
-class PlantRun:
-    """Samples of a bare-plant run (`run_bare_plant`): one row per sample time."""
-
-    times: np.ndarray  # (n,)
-    leg_lengths: np.ndarray  # (n, 6) measured q
-    targets: np.ndarray  # (n, 6) integrated, clamped target
-    constraint_violation: np.ndarray  # (n,) max_i ||tip - B_i|| (m)
-    platform_poses: list  # n Pose X_WE
-    wall_time_s: float  # time spent in AdvanceTo
-    time_step: float
-
-
-def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: Pose | None = None,
-                   sample_period: float | None = None,
-                   max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> PlantRun:
-    """Plant + actuation alone under a constant leg velocity command (m/s), from X_WE0 (default home).
-
-    Samples every `sample_period` s (default: the plant step); with sample_period >= duration the
-    run is a single AdvanceTo, which is what the real-time factor should time.
-    """
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
-
-    builder = DiagramBuilder()
-    hexapod = add_actuated_hexapod(builder, cfg, max_leg_speed=max_leg_speed)
-    source = builder.AddSystem(ConstantVectorSource(np.asarray(leg_velocity, dtype=float).reshape(6)))
-    builder.Connect(source.get_output_port(), hexapod.command_input)
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    hexapod.set_initial_pose(context, X_WE0 if X_WE0 is not None else cfg.geometry.home_pose())
-    simulator.Initialize()
-    dt = float(cfg.raw["simulation"]["time_step"])
-    period = dt if sample_period is None else min(float(sample_period), duration)
-    n = max(1, int(round(duration / period)))
-    actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
-    rows = {"t": [], "q": [], "target": [], "violation": [], "pose": []}
-
-    def sample():
-        rows["t"].append(context.get_time())
-        rows["q"].append(hexapod.leg_lengths(context))
-        rows["target"].append(hexapod.actuation.target(actuation_context))
-        rows["violation"].append(hexapod.constraint_violation(context))
-        rows["pose"].append(hexapod.platform_pose(context))
-
-    sample()
-    wall = 0.0
-    for k in range(1, n + 1):
-        start = time.perf_counter()
-        simulator.AdvanceTo(min(k * period, duration))
-        wall += time.perf_counter() - start
-        sample()
-    return PlantRun(np.array(rows["t"]), np.array(rows["q"]), np.array(rows["target"]),
-                    np.array(rows["violation"]), rows["pose"], wall, dt)
-
-
-def benchmark_bare_plant(cfg, duration: float = 10.0) -> dict:
-    """Real-time factor of the bare plant (plant + actuation, zero command) holding the home pose."""
-    run = run_bare_plant(cfg, np.zeros(6), duration, sample_period=duration)
-    steps = int(round(duration / run.time_step))
-    return {
-        "duration_s": float(duration),
-        "time_step_s": run.time_step,
-        "wall_time_s": run.wall_time_s,
-        "real_time_factor": float(duration / run.wall_time_s),
-        "time_per_step_ms": 1e3 * run.wall_time_s / steps,
-        "final_constraint_violation_m": float(run.constraint_violation[-1]),
-        "final_leg_error_m": float(np.max(np.abs(run.leg_lengths[-1] - run.targets[-1]))),
-    }
-
-
-def measure_actuation(cfg, speed: float = 0.02, duration: float = 5.0) -> dict:
-    """The figures of docs/plant.md: tracking, ball-constraint violation, FK agreement, first step.
-
-    Three runs: all legs at +`speed` from home; the legs driven linearly from the home to the goal
-    lengths in `duration`; the goal pose held with zero command (first-step jump, sag).
-    """
-    from legvision.models.hexapod import forward_kinematics
-    from legvision.models.so3 import rotation_angle_between
-
-    g = cfg.geometry
-    goal = cfg.goal_pose()
-    q_home, _ = inverse_kinematics(g, g.home_pose())
-    q_goal, _ = inverse_kinematics(g, goal)
-    runs = {
-        "constant_speed": run_bare_plant(cfg, np.full(6, speed), duration),
-        "home_to_goal": run_bare_plant(cfg, (q_goal - q_home) / duration, duration),
-        "hold_goal": run_bare_plant(cfg, np.zeros(6), min(duration, 2.0), X_WE0=goal),
-    }
-    out = {"speed_m_per_s": speed, "duration_s": duration, "time_step_s": runs["hold_goal"].time_step}
-    for name, run in runs.items():
-        position, angle, seed = 0.0, 0.0, run.platform_poses[0]
-        for q, X_plant in zip(run.leg_lengths[::10], run.platform_poses[::10]):
-            seed = forward_kinematics(g, q, seed=seed, check_stroke=False).X_WE
-            position = max(position, float(np.linalg.norm(seed.p - X_plant.p)))
-            angle = max(angle, rotation_angle_between(seed.R, X_plant.R))
-        out[name] = {
-            "max_leg_tracking_error_m": float(np.max(np.abs(run.leg_lengths - run.targets))),
-            "max_constraint_violation_m": float(run.constraint_violation.max()),
-            "max_fk_position_mismatch_m": position,
-            "max_fk_orientation_mismatch_deg": float(np.rad2deg(angle)),
-            "first_step_platform_displacement_m": float(np.linalg.norm(run.platform_poses[1].p - run.platform_poses[0].p)),
-            "leg_length_range_m": [float(run.leg_lengths.min()), float(run.leg_lengths.max())],
-        }
-    return out
-
-
-if __name__ == "__main__":
-    import json
-    import sys
-
-    from legvision.models.config import load_config
-    from legvision.models.errors import LegvisionError
-
-    if len(sys.argv) > 2 or sys.argv[1:2] in (["-h"], ["--help"]):
-        sys.exit("usage: python -m diagrams.plant [CONFIG.toml]  (prints the docs/plant.md measurements as JSON)")
-    try:
-        config = load_config(sys.argv[1] if len(sys.argv) > 1 else None)
-        print(json.dumps({"actuation": measure_actuation(config), "bare_plant": benchmark_bare_plant(config, 10.0)}, indent=1))
-    except LegvisionError as exc:
-        sys.stderr.write(f"legvision.diagrams.plant: error: {exc}\n")
-        sys.exit(2)

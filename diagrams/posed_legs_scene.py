@@ -11,7 +11,11 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import Box, GeometryInstance, PerceptionProperties, RenderLabel, Rgba
+from pydrake.systems.framework import DiagramBuilder
 
+from legvision.diagrams.plant import add_actuated_hexapod
+from legvision.diagrams.rendered_camera import ensure_renderer, make_rgbd_sensor
 from legvision.models.pose import Pose
 
 OCCLUDER_RGBA = (0.85, 0.80, 0.55, 1.0)
@@ -28,7 +32,6 @@ class Occluder:
 
 
 def _add_occluders(scene_graph, occluders) -> None:
-    from pydrake.geometry import Box, GeometryInstance, PerceptionProperties, RenderLabel, Rgba
 
     if not occluders:
         return
@@ -46,10 +49,7 @@ class PosedLegsScene:
     """The hexapod plant and the rendered camera's RgbdSensor, posed kinematically."""
 
     def __init__(self, cfg, occluders: tuple[Occluder, ...] = ()):
-        from pydrake.systems.framework import DiagramBuilder
 
-        from legvision.diagrams.plant import add_actuated_hexapod
-        from legvision.diagrams.rendered_camera import ensure_renderer, make_rgbd_sensor
 
         self.cfg = cfg
         builder = DiagramBuilder()

@@ -21,8 +21,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pydrake.geometry import (
+    ClippingRange,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    LightParameter,
+    MakeRenderEngineVtk,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+)
+from pydrake.math import RigidTransform
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
 from legvision.models.camera import CameraModel
 from legvision.models.pose import Pose
+from legvision.systems.leg_edge_tracker import LegEdgeTracker, TrackerSettings
+from legvision.systems.region_of_interest_camera import RegionOfInterestCamera
 
 RENDERER_NAME = "legvision_vtk"
 BACKGROUND_RGB = (0.92, 0.92, 0.92)
@@ -36,7 +51,6 @@ LIGHTS = (  # (direction in W, intensity)
 
 def render_engine_params():
     """RenderEngineVtkParams: light background, two directional lights fixed in the world, no headlight."""
-    from pydrake.geometry import LightParameter, RenderEngineVtkParams
 
     lights = [LightParameter(type="directional", frame="world", direction=list(d), intensity=i) for d, i in LIGHTS]
     return RenderEngineVtkParams(default_clear_color=list(BACKGROUND_RGB), lights=lights)
@@ -44,7 +58,6 @@ def render_engine_params():
 
 def ensure_renderer(scene_graph, name: str = RENDERER_NAME) -> str:
     """Add the VTK renderer to `scene_graph` once (geometries registered earlier are added too)."""
-    from pydrake.geometry import MakeRenderEngineVtk
 
     if not scene_graph.HasRenderer(name):
         scene_graph.AddRenderer(name, MakeRenderEngineVtk(render_engine_params()))
@@ -53,9 +66,6 @@ def ensure_renderer(scene_graph, name: str = RENDERER_NAME) -> str:
 
 def render_camera_core(camera: CameraModel, renderer_name: str = RENDERER_NAME):
     """RenderCameraCore with the intrinsics of `camera` in the VTK pixel convention (module docstring)."""
-    from pydrake.geometry import ClippingRange, RenderCameraCore
-    from pydrake.math import RigidTransform
-    from pydrake.systems.sensors import CameraInfo
 
     info = CameraInfo(camera.width, camera.height, camera.fx, camera.fy, camera.cx + VTK_PIXEL_SHIFT, camera.cy + VTK_PIXEL_SHIFT)
     return RenderCameraCore(renderer_name, info, ClippingRange(0.01, 20.0), RigidTransform())
@@ -63,15 +73,12 @@ def render_camera_core(camera: CameraModel, renderer_name: str = RENDERER_NAME):
 
 def color_render_camera(camera: CameraModel, renderer_name: str = RENDERER_NAME):
     """ColorRenderCamera of `camera` (no window)."""
-    from pydrake.geometry import ColorRenderCamera
 
     return ColorRenderCamera(render_camera_core(camera, renderer_name), False)
 
 
 def make_rgbd_sensor(scene_graph, camera: CameraModel, renderer_name: str = RENDERER_NAME):
     """An RgbdSensor welded to the world at X_WC with the intrinsics of `camera` (x right, y down, z forward)."""
-    from pydrake.geometry import ColorRenderCamera, DepthRange, DepthRenderCamera
-    from pydrake.systems.sensors import RgbdSensor
 
     core = render_camera_core(camera, renderer_name)
     return RgbdSensor(
@@ -109,8 +116,6 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
     region_of_interest: feed the tracker through a RegionOfInterestCamera (only the rectangle it needs
     is rendered); False: the full RgbdSensor image.
     """
-    from legvision.systems.region_of_interest_camera import RegionOfInterestCamera
-    from legvision.systems.leg_edge_tracker import LegEdgeTracker, TrackerSettings
 
     rate = float(cfg.raw["camera"]["rendered_rate_hz"] if rate_hz is None else rate_hz)
     ensure_renderer(hexapod.scene_graph)

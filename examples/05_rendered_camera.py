@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from legvision.analysis.image_noise import angle_between, small_motion
+from legvision.models.pose import small_motion
+from legvision.models.so3 import angle_between
 from legvision.analysis.render_media import annotate_frame, write_png
 from legvision.diagrams.posed_legs_scene import PosedLegsScene
 from legvision.models.camera import observe_legs

@@ -1,6 +1,7 @@
 """Result files written atomically: a crash or Ctrl-C never leaves a half-written file."""
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
@@ -63,7 +64,6 @@ def write_json_atomic(path: str | Path, data: Any) -> Path:
 
 def save_figure_atomic(fig, path: str | Path, dpi: int = 110) -> Path:
     """Save a matplotlib figure as PNG atomically and close it."""
-    import io
 
     import matplotlib.pyplot as plt
 

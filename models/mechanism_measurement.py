@@ -12,7 +12,12 @@ import numpy as np
 
 from legvision.models.camera import CameraModel, segments_visible
 from legvision.models.errors import VisibilityError
-from legvision.models.lines import axis_from_edges, closest_point_to_origin, cylinder_edges, plucker_from_point_direction
+from legvision.models.lines import (
+    axis_from_edges,
+    closest_point_to_origin,
+    cylinder_edges,
+    plucker_from_point_direction,
+)
 from legvision.models.noise import perturb_unit_vectors
 
 

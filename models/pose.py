@@ -8,8 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
 
-from legvision.models.so3 import rotation_from_rotvec
+from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
 
 
 @dataclass(frozen=True)
@@ -50,10 +51,24 @@ class Pose:
         return Pose(dR @ self.R, dR @ self.p + np.asarray(v_AO) * dt)
 
     def to_drake(self):
-        from pydrake.math import RigidTransform, RotationMatrix
 
         return RigidTransform(RotationMatrix(self.R), self.p)
 
     @staticmethod
     def from_drake(X) -> "Pose":
         return Pose(X.rotation().matrix(), X.translation())
+
+
+def small_motion(X: Pose, rng: np.random.Generator, shift=0.003, angle_deg=0.3) -> Pose:
+    """X moved by a random twist of at most `shift` m and `angle_deg` deg (one camera period)."""
+    w = rng.normal(size=3)
+    w *= np.deg2rad(angle_deg) * rng.uniform() / np.linalg.norm(w)
+    d = rng.normal(size=3)
+    d *= shift * rng.uniform() / np.linalg.norm(d)
+    return Pose(rotation_from_rotvec(w) @ X.R, X.p + d)
+
+
+def pose_between(a, b, fraction: float):
+    """The pose a fraction of the way from a to b (translation and rotation vector interpolated)."""
+    w = rotvec_from_rotation(a.R.T @ b.R)
+    return Pose(a.R @ rotation_from_rotvec(fraction * w), a.p + fraction * (b.p - a.p))

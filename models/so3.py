@@ -74,3 +74,8 @@ def unit(v: np.ndarray, axis: int = -1) -> np.ndarray:
     """v divided by its norm along `axis`."""
     v = np.asarray(v, dtype=float)
     return v / np.linalg.norm(v, axis=axis, keepdims=True)
+
+
+def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle (rad) between unit vectors (..., 3)."""
+    return np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0))

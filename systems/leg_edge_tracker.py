@@ -22,6 +22,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
 
 from legvision.models.camera import CameraModel, observe_legs
 from legvision.models.hexapod import HexapodGeometry
@@ -471,9 +474,6 @@ def _load_tracker_state(core: LegEdgeTrackerCore, x: np.ndarray) -> None:
 
 
 def _make_leaf_system():
-    from pydrake.systems.framework import LeafSystem
-    from pydrake.systems.sensors import ImageRgba8U
-    from pydrake.common.value import Value
 
     class LegEdgeTracker(LeafSystem):
         """Colour image -> leg_edges (36), leg_visibility (6), leg_edge_uncertainty (12, rad), sampled at rate_hz.

@@ -8,24 +8,25 @@ rectangle's origin gives exactly the full image's pixels there.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+from pydrake.common.value import Value
+from pydrake.geometry import QueryObject
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
 
 from legvision.models.camera import CameraModel
 
 
 def region_camera(camera: CameraModel, region) -> CameraModel:
     """The camera whose image is the rectangle (col, row, width, height) of `camera`'s image."""
-    import dataclasses
 
     c0, r0, w, h = (int(v) for v in region)
     return dataclasses.replace(camera, width=w, height=h, cx=camera.cx - c0, cy=camera.cy - r0)
 
 
 def _make_leaf_system():
-    from pydrake.common.value import Value
-    from pydrake.geometry import QueryObject
-    from pydrake.systems.framework import LeafSystem
-    from pydrake.systems.sensors import ImageRgba8U
 
     class RegionOfInterestCamera(LeafSystem):
         """query_object + region (col, row, width, height) -> color_image (ImageRgba8U of the region's size).

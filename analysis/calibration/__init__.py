@@ -20,15 +20,37 @@ leg lengths q. Estimators, each returning ^cA_i with a per-point covariance:
   has bounded support, where the regular CRLB does not apply; the Gaussian bound is the covariance
   of the best linear unbiased (least-squares) estimator of the linearized problem.
 """
-from legvision.analysis.calibration.bundle import (ENCODER_STD_M, METHODS, camera_to_base_from_design, estimate,
-                                                   estimate_refined, partial_mask, predicted_edges, rigid_fit,
-                                                   tangent_basis, _BundleModel, _PerLegModel, _edge_weights,
-                                                   _global_covariance, _initial_bundle, _initial_bundle_partial,
-                                                   _jacobians, _levenberg_marquardt, _normal_blocks, _schur)
+from legvision.analysis.calibration.bundle import (
+                                                   ENCODER_STD_M,
+                                                   METHODS,
+                                                   _BundleModel,
+                                                   _edge_weights,
+                                                   _global_covariance,
+                                                   _initial_bundle,
+                                                   _initial_bundle_partial,
+                                                   _jacobians,
+                                                   _levenberg_marquardt,
+                                                   _normal_blocks,
+                                                   _PerLegModel,
+                                                   _schur,
+                                                   camera_to_base_from_design,
+                                                   estimate,
+                                                   estimate_refined,
+                                                   partial_mask,
+                                                   predicted_edges,
+                                                   rigid_fit,
+                                                   tangent_basis,
+)
 from legvision.analysis.calibration.crlb import crlb, crlb_linear, crlb_refined, rms_point_error_bound
 from legvision.analysis.calibration.linear import CalibrationEstimate, estimate_linear, estimate_linear_batch
-from legvision.models.calibration_problem import (CalibrationProblem, assemble, check_leg_observability,
-                                                  extremal_configurations, extremal_leg_lengths, kinematic_edges,
-                                                  noise_sigma)
+from legvision.models.calibration_problem import (
+                                                   CalibrationProblem,
+                                                   assemble,
+                                                   check_leg_observability,
+                                                   extremal_configurations,
+                                                   extremal_leg_lengths,
+                                                   kinematic_edges,
+                                                   noise_sigma,
+)
 
 __all__ = [name for name in dir() if not name.startswith("__")]

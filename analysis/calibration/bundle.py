@@ -2,16 +2,15 @@
 (Levenberg-Marquardt on the Schur complement), and `estimate`, the method dispatcher."""
 from __future__ import annotations
 
-
 import numpy as np
 
+from legvision.analysis.calibration.linear import CalibrationEstimate, estimate_linear
+from legvision.analysis.leg_calibration import absolute_orientation
+from legvision.models.calibration_problem import noise_sigma
 from legvision.models.errors import CalibrationError
 from legvision.models.lines import cylinder_edges, direction_from_edges, plucker_from_point_direction
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rotvec, unit
-
-from legvision.models.calibration_problem import (noise_sigma)
-from legvision.analysis.calibration.linear import CalibrationEstimate, estimate_linear
 
 METHODS = ("linear", "refined")
 ENCODER_STD_M = 1e-6  # weight of the encoder lengths in the bundle (m): practically a constraint
@@ -196,7 +195,6 @@ def _global_covariance(S, block=slice(0, 18)):
 
 def rigid_fit(P: np.ndarray, Q: np.ndarray) -> Pose:
     """The rigid X with Q ~ X P in the least-squares sense (SVD; imported lazily: it pulls in scipy)."""
-    from legvision.analysis.leg_calibration import absolute_orientation
 
     return absolute_orientation(P, Q)
 

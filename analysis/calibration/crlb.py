@@ -1,13 +1,18 @@
 """Cramer-Rao lower bounds of the linear and the bundle parameterizations (Gaussian noise of the covariance of Section VI-A)."""
 from __future__ import annotations
 
-
 import numpy as np
 
+from legvision.analysis.calibration.bundle import (
+    _BundleModel,
+    _global_covariance,
+    _jacobians,
+    _normal_blocks,
+    _PerLegModel,
+    _schur,
+)
+from legvision.models.calibration_problem import CalibrationProblem, noise_sigma
 from legvision.models.hexapod import inverse_kinematics
-
-from legvision.models.calibration_problem import (CalibrationProblem, noise_sigma)
-from legvision.analysis.calibration.bundle import _BundleModel, _PerLegModel, _jacobians, _normal_blocks, _schur, _global_covariance
 
 
 def crlb_refined(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarray:

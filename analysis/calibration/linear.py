@@ -5,9 +5,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from legvision.models.calibration_problem import check_leg_observability
 from legvision.models.errors import CalibrationError
-
-from legvision.models.calibration_problem import (check_leg_observability)
 
 
 @dataclass

@@ -5,8 +5,8 @@ from legvision.cli.main import main
 
 
 def test_bench_reports_real_time_factors_and_step_times(tmp_path, capsys):
+    assert main(["bench", "--duration", "0.2", "--steps", "5", "--json", "--out", str(tmp_path)]) == 0
     out = tmp_path / "bench.json"
-    assert main(["bench", "--duration", "0.2", "--steps", "5", "--json", "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert printed == json.loads(out.read_text())
     for key in ("closed_loop_real_time_factor", "bare_plant_real_time_factor", "camera_sample_ms",

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from legvision.analysis import calibration as cal
-from legvision.analysis.image_noise import estimate_from_tracked
+from legvision.analysis.rendered_calibration import estimate_from_tracked
 from legvision.cli.main import main
 from legvision.models.calibration_file import load_calibration
 from legvision.models.errors import CalibrationError
@@ -80,12 +80,12 @@ def test_rendered_calibration_writes_the_geometric_outputs_and_frames(tmp_path, 
 
 def test_a_failed_rendered_calibration_leaves_no_folder(tmp_path, capsys, monkeypatch):
     pytest.importorskip("pydrake")
-    from legvision.analysis import image_noise
+    from legvision.analysis import rendered_calibration
 
     def too_few(*args, **kwargs):
         raise CalibrationError("eq. (39) is singular for leg 3: tracked in 1 configuration(s) only")
 
-    monkeypatch.setattr(image_noise, "estimate_from_tracked", too_few)
+    monkeypatch.setattr(rendered_calibration, "estimate_from_tracked", too_few)
     out = tmp_path / "cal"
     assert main(["calibrate", "--camera", "rendered", "--quiet", "--out", str(out)]) == 2
     assert "leg 3" in capsys.readouterr().err

@@ -126,9 +126,9 @@ CASES = [
     "bench --duration inf",
     "bench --repeat 0",
     "bench --steps -1",
-    "bench --out @",
-    "bench --out /proc/legvision/x.json",
-    "bench --out @afile/x.json",
+    "bench --out @afile",
+    "bench --out /proc/legvision",
+    "bench --out @afile/x",
     # simulate
     "simulate --noise-deg -1 --out @o",
     "simulate --duration inf --out @o",

@@ -15,11 +15,11 @@ from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED, clam
 from legvision.diagrams.plant import (  # noqa: E402
     TUBE_LENGTH,
     add_actuated_hexapod,
-    benchmark_bare_plant,
     frame_with_z_along,
-    run_bare_plant,
     universal_angles,
 )
+from legvision.analysis.bench import benchmark_bare_plant  # noqa: E402
+from legvision.diagrams.bare_plant import run_bare_plant  # noqa: E402
 from legvision.models.config import load_config  # noqa: E402
 from legvision.models.errors import KinematicsError  # noqa: E402
 from legvision.models.hexapod import forward_kinematics, inverse_kinematics, pose_with_equal_legs  # noqa: E402

@@ -12,6 +12,7 @@ from legvision.models.so3 import rotation_from_rotvec
 pytest.importorskip("pydrake")
 
 from legvision.analysis import image_noise  # noqa: E402
+from legvision.models.pose import small_motion  # noqa: E402
 from legvision.diagrams.posed_legs_scene import Occluder, PosedLegsScene  # noqa: E402
 from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings  # noqa: E402
 
@@ -203,7 +204,7 @@ def test_a_leg_unknown_at_the_start_is_acquired_in_rendered_images(cfg, scene):
     core.reset(home)  # leg 3's search cone: about its direction at home
     known = np.ones(6, bool)
     known[3] = False
-    near = observe_legs(cfg.geometry, cfg.camera, image_noise.small_motion(mid, np.random.default_rng(0))).edges
+    near = observe_legs(cfg.geometry, cfg.camera, small_motion(mid, np.random.default_rng(0))).edges
     core.reset_edges(np.where(known[:, None, None], near, np.nan), known)  # the others tracked near mid
     assert np.degrees(np.arccos(core.start_u_C[3] @ observe_legs(cfg.geometry, cfg.camera, mid).u_C[3])) > 2.0
     res = core.track(scene.render(mid))

@@ -11,7 +11,7 @@ def cfg():
 
 def near_goal_pose(cfg, fraction=0.9):
     """A pose on the way from home to the default goal (position and rotation interpolated)."""
-    from legvision.cli.bench import pose_between
+    from legvision.models.pose import pose_between
 
     return pose_between(cfg.geometry.home_pose(), cfg.goal_pose(), fraction)
 

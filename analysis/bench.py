@@ -1,0 +1,182 @@
+"""Benchmarks: the bare plant's real-time factor, the actuation's tracking (docs/plant.md), one control step of the
+closed loop, the rendered camera's render + tracking per frame."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from legvision.diagrams.closed_loop import scenario_poses
+from legvision.diagrams.plant import add_actuated_hexapod
+from legvision.diagrams.rendered_camera import add_rendered_leg_camera
+from legvision.models.camera import observe_legs
+from legvision.models.hexapod import forward_kinematics, inverse_kinematics
+from legvision.models.pose import Pose
+from legvision.analysis.image_noise import timing_ms
+from legvision.diagrams.bare_plant import run_bare_plant
+from legvision.models.pose import pose_between
+from legvision.models.so3 import angle_between, rotation_angle_between, rotation_from_rotvec, rotvec_from_rotation
+from legvision.systems.desired_leg_directions import desired_leg_directions
+from legvision.systems.leg_camera import LegCamera
+from legvision.systems.leg_direction_estimator import LegDirectionEstimator
+from legvision.systems.leg_servo_controller import LegServoController
+
+FULLY_VISIBLE = 0.99  # share of the tube's silhouette showing its own label
+
+
+def benchmark_bare_plant(cfg, duration: float = 10.0) -> dict:
+    """Real-time factor of the bare plant (plant + actuation, zero command) holding the home pose."""
+    run = run_bare_plant(cfg, np.zeros(6), duration, sample_period=duration)
+    steps = int(round(duration / run.time_step))
+    return {
+        "duration_s": float(duration),
+        "time_step_s": run.time_step,
+        "wall_time_s": run.wall_time_s,
+        "real_time_factor": float(duration / run.wall_time_s),
+        "time_per_step_ms": 1e3 * run.wall_time_s / steps,
+        "final_constraint_violation_m": float(run.constraint_violation[-1]),
+        "final_leg_error_m": float(np.max(np.abs(run.leg_lengths[-1] - run.targets[-1]))),
+    }
+
+
+def measure_actuation(cfg, speed: float = 0.02, duration: float = 5.0) -> dict:
+    """The figures of docs/plant.md: tracking, ball-constraint violation, FK agreement, first step.
+
+    Three runs: all legs at +`speed` from home; the legs driven linearly from the home to the goal
+    lengths in `duration`; the goal pose held with zero command (first-step jump, sag).
+    """
+
+    g = cfg.geometry
+    goal = cfg.goal_pose()
+    q_home, _ = inverse_kinematics(g, g.home_pose())
+    q_goal, _ = inverse_kinematics(g, goal)
+    runs = {
+        "constant_speed": run_bare_plant(cfg, np.full(6, speed), duration),
+        "home_to_goal": run_bare_plant(cfg, (q_goal - q_home) / duration, duration),
+        "hold_goal": run_bare_plant(cfg, np.zeros(6), min(duration, 2.0), X_WE0=goal),
+    }
+    out = {"speed_m_per_s": speed, "duration_s": duration, "time_step_s": runs["hold_goal"].time_step}
+    for name, run in runs.items():
+        position, angle, seed = 0.0, 0.0, run.platform_poses[0]
+        for q, X_plant in zip(run.leg_lengths[::10], run.platform_poses[::10]):
+            seed = forward_kinematics(g, q, seed=seed, check_stroke=False).X_WE
+            position = max(position, float(np.linalg.norm(seed.p - X_plant.p)))
+            angle = max(angle, rotation_angle_between(seed.R, X_plant.R))
+        out[name] = {
+            "max_leg_tracking_error_m": float(np.max(np.abs(run.leg_lengths - run.targets))),
+            "max_constraint_violation_m": float(run.constraint_violation.max()),
+            "max_fk_position_mismatch_m": position,
+            "max_fk_orientation_mismatch_deg": float(np.rad2deg(angle)),
+            "first_step_platform_displacement_m": float(np.linalg.norm(run.platform_poses[1].p - run.platform_poses[0].p)),
+            "leg_length_range_m": [float(run.leg_lengths.min()), float(run.leg_lengths.max())],
+        }
+    return out
+
+
+def time_control_step(cfg, steps: int) -> dict:
+    """Mean wall time (ms) of one camera sample, one direction estimate and one servo update, at a pose near the goal."""
+
+
+
+    g, cam = cfg.geometry, cfg.camera
+    start, goal = scenario_poses(cfg)
+    X = pose_between(start, goal, 0.5)
+    obs = observe_legs(g, cam, X)
+    q, _ = inverse_kinematics(g, X)
+
+    camera = LegCamera(g, cam, 0.05, 50.0, 0, 1)
+    camera_context = camera.CreateDefaultContext()
+    camera.GetInputPort("body_poses").FixValue(camera_context, AbstractValue.Make([RigidTransform(), X.to_drake()]))
+    estimator = LegDirectionEstimator(g, cam)
+    estimator_context = estimator.CreateDefaultContext()
+    estimator.GetInputPort("leg_visibility").FixValue(estimator_context, np.ones(6))
+    controller = LegServoController(cam.X_CW.apply(g.p_WA), g)
+    controller_context = controller.CreateDefaultContext()
+    for name, value in (("leg_directions", obs.u_C.reshape(18)), ("leg_validity", np.ones(6)),
+                        ("desired_leg_directions", desired_leg_directions(g, cam, goal).reshape(18)), ("leg_lengths", q)):
+        controller.GetInputPort(name).FixValue(controller_context, value)
+
+    def mean_ms(fn) -> float:
+        fn()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            fn()
+        return 1e3 * (time.perf_counter() - t0) / steps
+
+    edges = obs.edges.reshape(36).copy()
+
+    def estimate():
+        edges[0] += 1e-12  # a new input each call, as in the loop (invalidates the estimator's cache entry)
+        estimator.GetInputPort("leg_edges").FixValue(estimator_context, edges)
+        estimator.GetOutputPort("leg_directions").Eval(estimator_context)
+        estimator.GetOutputPort("leg_validity").Eval(estimator_context)
+
+    poses = AbstractValue.Make([RigidTransform(), X.to_drake()])
+    lengths = q.copy()
+
+    def sample():
+        camera.GetInputPort("body_poses").FixValue(camera_context, poses)  # invalidates the cached update
+        camera.EvalUniquePeriodicDiscreteUpdate(camera_context)
+
+    def servo():
+        lengths[0] += 1e-12
+        controller.GetInputPort("leg_lengths").FixValue(controller_context, lengths)
+        controller.EvalUniquePeriodicDiscreteUpdate(controller_context)
+
+    camera_ms = mean_ms(sample)
+    estimator_ms = mean_ms(estimate)
+    controller_ms = mean_ms(servo)
+    return {"camera_sample_ms": camera_ms, "direction_estimate_ms": estimator_ms, "servo_update_ms": controller_ms,
+            "control_step_ms": camera_ms + estimator_ms + controller_ms}
+
+
+def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = True, progress=None) -> dict:
+    """Render + tracking time per frame in the closed loop's own systems (diagrams.rendered_camera).
+
+    The plant is posed along the straight path from the start to the goal of the default scenario
+    (`frames` camera frames); each frame is one periodic update of the tracker, timed as the render of
+    its input image and the tracking. Also the mean angle error of the tracked h^e (eq. 15-16) and the
+    share of the image rendered.
+    """
+
+
+    start, goal = scenario_poses(cfg)
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg)
+    source = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
+    builder.Connect(source.get_output_port(), hexapod.command_input)
+    cam = add_rendered_leg_camera(builder, hexapod, cfg, start_pose=start, region_of_interest=region_of_interest)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    tracker, tracker_context = cam.tracker, cam.tracker.GetMyContextFromRoot(context)
+    image_port = tracker.get_input_port(0)
+    w = rotvec_from_rotation(goal.R @ start.R.T)
+    render_s, track_s, errors, share = [], [], [], []
+    for k in range(frames):
+        s = k / max(frames - 1, 1)
+        X = Pose(rotation_from_rotvec(s * w) @ start.R, start.p + s * (goal.p - start.p))
+        hexapod.set_initial_pose(context, X)
+        t0 = time.perf_counter()
+        image = image_port.Eval(tracker_context)
+        t1 = time.perf_counter()
+        update = tracker.EvalUniquePeriodicDiscreteUpdate(tracker_context)  # tracks the (cached) image
+        t2 = time.perf_counter()
+        tracker_context.SetDiscreteState(update.value())
+        render_s.append(t1 - t0)
+        track_s.append(t2 - t1)
+        share.append(image.width() * image.height() / (cfg.camera.width * cfg.camera.height))
+        edges = cam.leg_edges_output.Eval(tracker_context).reshape(6, 2, 3)
+        valid = cam.leg_visibility_output.Eval(tracker_context) > 0.5
+        exact = observe_legs(cfg.geometry, cfg.camera, X).edges
+        errors += angle_between(edges[valid], exact[valid]).ravel().tolist()
+        if progress:
+            progress(k + 1, frames)
+    return {"frames": frames, "region_of_interest": region_of_interest,
+            "render_ms": timing_ms(render_s), "track_ms": timing_ms(track_s),
+            "render_plus_track_ms": timing_ms(np.array(render_s) + np.array(track_s)),
+            "rendered_image_share_mean": float(np.mean(share)),
+            "tracked_edges": len(errors), "angle_error_deg_mean": float(np.degrees(np.mean(errors))) if errors else None}

@@ -1,0 +1,69 @@
+"""The plant and its leg actuation alone, under a constant leg velocity command: what the plant does without the servo."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from legvision.diagrams.plant import add_actuated_hexapod
+from legvision.models.pose import Pose
+from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED
+
+
+@dataclass
+class PlantRun:
+    """Samples of a bare-plant run (`run_bare_plant`): one row per sample time."""
+
+    times: np.ndarray  # (n,)
+    leg_lengths: np.ndarray  # (n, 6) measured q
+    targets: np.ndarray  # (n, 6) integrated, clamped target
+    constraint_violation: np.ndarray  # (n,) max_i ||tip - B_i|| (m)
+    platform_poses: list  # n Pose X_WE
+    wall_time_s: float  # time spent in AdvanceTo
+    time_step: float
+
+
+def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: Pose | None = None,
+                   sample_period: float | None = None,
+                   max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> PlantRun:
+    """Plant + actuation alone under a constant leg velocity command (m/s), from X_WE0 (default home).
+
+    Samples every `sample_period` s (default: the plant step); with sample_period >= duration the
+    run is a single AdvanceTo, which is what the real-time factor should time.
+    """
+
+    builder = DiagramBuilder()
+    hexapod = add_actuated_hexapod(builder, cfg, max_leg_speed=max_leg_speed)
+    source = builder.AddSystem(ConstantVectorSource(np.asarray(leg_velocity, dtype=float).reshape(6)))
+    builder.Connect(source.get_output_port(), hexapod.command_input)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    hexapod.set_initial_pose(context, X_WE0 if X_WE0 is not None else cfg.geometry.home_pose())
+    simulator.Initialize()
+    dt = float(cfg.raw["simulation"]["time_step"])
+    period = dt if sample_period is None else min(float(sample_period), duration)
+    n = max(1, int(round(duration / period)))
+    actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
+    rows = {"t": [], "q": [], "target": [], "violation": [], "pose": []}
+
+    def sample():
+        rows["t"].append(context.get_time())
+        rows["q"].append(hexapod.leg_lengths(context))
+        rows["target"].append(hexapod.actuation.target(actuation_context))
+        rows["violation"].append(hexapod.constraint_violation(context))
+        rows["pose"].append(hexapod.platform_pose(context))
+
+    sample()
+    wall = 0.0
+    for k in range(1, n + 1):
+        start = time.perf_counter()
+        simulator.AdvanceTo(min(k * period, duration))
+        wall += time.perf_counter() - start
+        sample()
+    return PlantRun(np.array(rows["t"]), np.array(rows["q"]), np.array(rows["target"]),
+                    np.array(rows["violation"]), rows["pose"], wall, dt)
