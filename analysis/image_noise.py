@@ -216,10 +216,14 @@ def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None)
         "geometric_exact": dict(camera="geometric", noise_deg=0.0),
         "geometric_matched_noise": dict(camera="geometric", noise_deg=noise_deg),
     }
+    if duration is not None:
+        cfg = cfg.with_overrides([("scenario", "duration", duration)])
     results, summaries = {}, {}
     for name, kw in runs.items():
         sys.stderr.write(f"image-noise: closed loop, {name}\n")
-        r = simulate_closed_loop(cfg, duration=duration, **kw)
+        noise = kw.pop("noise_deg", None)
+        run_cfg = cfg if noise is None else cfg.with_overrides([("noise", "amplitude_deg", noise)])
+        r = simulate_closed_loop(run_cfg, **kw)
         results[name] = r
         s = {k: r.summary[k] for k in ("final_position_error_mm", "final_orientation_error_deg", "final_error_norm_sq",
                                        "fitted_decay_rate", "expected_decay_rate", "real_time_factor", "wall_time_s",

@@ -24,13 +24,13 @@ from pydrake.systems.analysis import Simulator
 from scipy.optimize import linear_sum_assignment
 
 from legvision.analysis.stability import stacked_N_T
-from legvision.diagrams.closed_loop import build_closed_loop, resolve_legs
+from legvision.diagrams.closed_loop import build_closed_loop
+from legvision.models.errors import ConfigError
 from legvision.models.camera import CameraModel
 from legvision.models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
 from legvision.models.vision_kinematics import inverse_differential_kinematics, leg_errors, servo_twist
-from legvision.systems.leg_servo_controller import GainSchedule
 
 
 @dataclass(frozen=True)
@@ -199,7 +199,7 @@ def drake_loop_response(loop, goal: Pose, x: np.ndarray, times) -> np.ndarray:
 def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose | None = None,
                              settle_periods: int = DRAKE_SETTLE_PERIODS, window_periods: int = DRAKE_WINDOW_PERIODS,
                              step: float = DRAKE_STEP) -> DrakeLinearization:
-    """Eigenvalues of the Drake closed loop's platform-pose error at the goal (issue 5, item 2).
+    """Eigenvalues of the Drake closed loop's platform-pose error at the goal .
 
     The loop of diagrams/closed_loop.py (plant, actuation, geometric camera without noise,
     estimator eq. 17, controller eq. 32 with ^cA_hat_i = p_CA_hat) is started from the goal moved
@@ -213,21 +213,17 @@ def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose
 
 
     if settle_periods < 1 or window_periods < 1 or not (np.isfinite(step) and step > 0):
-        raise ValueError("settle_periods and window_periods must be >= 1 and step > 0")
+        raise ConfigError("settle_periods and window_periods must be >= 1 and step > 0")
     start = time.perf_counter()
     g, cam = cfg.geometry, cfg.camera
-    ctrl = cfg.raw["controller"]
     goal = cfg.goal_pose() if goal is None else goal
-    p_CA = cam.X_CW.apply(g.p_WA) if p_CA_hat is None else np.asarray(p_CA_hat, dtype=float).reshape(6, 3)
-    schedule = GainSchedule(float(ctrl["gain"]), bool(ctrl["adaptive"]), float(ctrl["gain_zero"]),
-                            float(ctrl["gain_inf"]), float(ctrl["slope_zero"]))
-    loop = build_closed_loop(cfg, goal, p_CA, schedule, resolve_legs(cfg), bool(ctrl["use_joint_sensors"]),
-                             0.0, cfg.seed)
+    p_CA = cfg.p_CA_true if p_CA_hat is None else np.asarray(p_CA_hat, dtype=float).reshape(6, 3)
+    loop = build_closed_loop(cfg.with_overrides(["noise.amplitude_deg=0"]), goal, p_CA)
     period = 1.0 / loop.rate_hz
     n = settle_periods + window_periods
     # Read half a plant step after each camera tick: no event lies there, so floating-point rounding
     # of the tick times cannot move a read across a plant step (the state is the one after that step).
-    times = period * np.arange(n + 1) + 0.5 * float(cfg.raw["simulation"]["time_step"])
+    times = period * np.arange(n + 1) + 0.5 * cfg.simulation.time_step
     X = np.stack([(drake_loop_response(loop, goal, step * e, times) - drake_loop_response(loop, goal, -step * e, times))
                   / (2.0 * step) for e in np.eye(6)], axis=2)  # (n + 1, 6, 6): X[j] = dx(t_j)/dx(0)
 

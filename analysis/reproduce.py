@@ -101,11 +101,12 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
 
     out = Path(out_dir)
     t0 = time.perf_counter()
-    duration = float(cfg.raw["scenario"]["duration"] if settings.duration_s is None else settings.duration_s)
+    duration = cfg.scenario.duration if settings.duration_s is None else float(settings.duration_s)
     seed = settings.seed
 
     _log(f"B: noise-free servo, {duration:g} s", progress)
-    b_run = simulate_closed_loop(cfg, noise_deg=0.0, duration=duration, seed=seed)
+    run_cfg = cfg.with_overrides([("scenario", "duration", duration), ("noise", "seed", seed)])
+    b_run = simulate_closed_loop(run_cfg.with_overrides(["noise.amplitude_deg=0"]))
     save_figure_atomic(leg_error_figure(b_run), out / "fig7_leg_errors.png")
     save_figure_atomic(joint_velocity_figure(b_run), out / "fig8_joint_velocities.png")
     save_figure_atomic(trajectory_figure(b_run, cfg), out / "fig9_trajectories.png")
@@ -120,7 +121,7 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
         for noise in NOISE_LEVELS_DEG:
             _log(f"C: {method} calibration, {reps} repetitions at {noise:g} deg", progress)
             res = run_campaign(problem, method, noise, reps, seed, out_dir=out / "campaigns" / f"{method}_{noise:g}deg",
-                               workers=settings.workers, progress=progress, config_raw=cfg.raw)
+                               workers=settings.workers, progress=progress, config_raw=cfg.as_dict())
             campaigns[(method, noise)] = dict(res.summary, first_p_CA=res.repetitions[0]["p_CA"],
                                               first_max_component_error_mm=1e3 * res.repetitions[0]["max_component_error_m"],
                                               per_point_median_mm=(1e3 * np.median([r["point_error_m"] for r in res.repetitions],
@@ -133,7 +134,7 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
         for label, p_CA in (("linear", campaigns[("linear", noise)]["first_p_CA"]),
                             ("refined", campaigns[("refined", noise)]["first_p_CA"]), ("true", None)):
             _log(f"D: servo at {noise:g} deg with the {label} cA_i", progress)
-            run = simulate_closed_loop(cfg, noise_deg=noise, duration=duration, seed=seed, p_CA_estimate=p_CA)
+            run = simulate_closed_loop(run_cfg.with_overrides([("noise", "amplitude_deg", noise)]), p_CA_estimate=p_CA)
             row[label] = dict(tail_position_errors(run), final_position_error_mm=run.summary["final_position_error_mm"])
             if label == "linear":
                 fig10_runs[noise] = run
@@ -166,7 +167,7 @@ def _f(x, digits=2):
 
 def report_markdown(cfg, data, campaigns, d) -> str:
     s, b = data["settings"], data["B"]
-    cam = cfg.raw["camera"]
+    cam = cfg.camera_settings
     c05 = campaigns[("linear", 0.05)]
     lines = [
         "# Reproduction of Section VI (Andreff & Martinet, IEEE T-RO 2006)",
@@ -176,10 +177,10 @@ def report_markdown(cfg, data, campaigns, d) -> str:
         f"wall time {data['wall_time_s']:.0f} s.",
         "",
         "**Not the paper's setup.** The paper gives neither its simulated camera pose nor the leg radius. Ours: camera at "
-        f"{cam['position']} m looking at {cam['target']} m (base frame), {cam['width']}x{cam['height']} px, f = {cam['fx']:g} px, "
+        f"{list(cam.position)} m looking at {list(cam.target)} m (base frame), {cam.width}x{cam.height} px, f = {cam.fx:g} px, "
         f"legs observed as cylinders of radius {cfg.geometry.leg_radius * 1e3:g} mm with their axis through A_i; "
         "the geometric camera samples at "
-        f"{cam['rate_hz']:g} Hz with fresh noise at every sample. The robot is the DeltaLab Table de Stewart with the "
+        f"{cam.rate_hz:g} Hz with fresh noise at every sample. The robot is the DeltaLab Table de Stewart with the "
         "misprint of the attachment angles corrected (2k pi/3). The calibration errors scale with the camera distance "
         "and inversely with the leg radius (the edges' angle is R/h), so equal numbers are not expected, only the order.",
         "",

@@ -34,8 +34,8 @@ def run(args) -> int:
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text, write_json_atomic
 
-    cfg = load_config(args.config)
-    duration = float(cfg.raw["scenario"]["duration"] if args.duration is None else args.duration)
+    cfg = load_config(args.config, args.set)
+    duration = float(cfg.scenario.duration if args.duration is None else args.duration)
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"--duration must be a positive number of seconds, got {duration}")
     if args.repeat < 1 or args.steps < 1:
@@ -47,7 +47,7 @@ def run(args) -> int:
     closed, bare = None, None
     for k in range(args.repeat):
         sys.stderr.write(f"bench: closed loop, run {k + 1}/{args.repeat} ({duration:g} s simulated)\n")
-        s = simulate_closed_loop(cfg, duration=duration).summary
+        s = simulate_closed_loop(cfg.with_overrides([("scenario", "duration", duration)])).summary
         if closed is None or s["wall_time_s"] < closed["wall_time_s"]:
             closed = s
         sys.stderr.write(f"bench: bare plant, run {k + 1}/{args.repeat}\n")

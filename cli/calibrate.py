@@ -55,7 +55,7 @@ def run(args) -> int:
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, args.set)
     seed = cfg.seed if args.seed is None else args.seed
     if seed < 0:
         raise ConfigError(f"--seed must be a non-negative integer, got {seed}")
@@ -69,7 +69,7 @@ def run(args) -> int:
     problem = extremal_configurations(cfg.geometry, cfg.camera)
     result = run_campaign(problem, args.method, noise_deg, reps, seed, out_dir=args.out,
                           workers=args.workers, dask_scheduler=args.dask_scheduler,
-                          progress=not args.quiet, config_raw=cfg.raw,
+                          progress=not args.quiet, config_raw=cfg.as_dict(),
                           dask_timeout_s=args.dask_timeout, path=args.path, cfg=cfg)
     first = result.repetitions[0]
     save_calibration(f"{args.out}/calibration.json", first["p_CA"], args.method, noise_deg, seed, problem.n,
@@ -135,7 +135,7 @@ def run_rendered(args, cfg, seed: int) -> int:
                          "applies to the geometric comparison\n")
     problem = extremal_configurations(cfg.geometry, cfg.camera)
     out = Path(args.out)
-    manifest = campaign_manifest(problem, args.method, noise_deg, seed, cfg.raw, "rendered")
+    manifest = campaign_manifest(problem, args.method, noise_deg, seed, cfg.as_dict(), "rendered")
     if (out / "campaign.json").exists():
         prepare_campaign_dir(out, manifest, 0)  # refuses a folder holding another campaign (writes nothing)
     scene = PosedLegsScene(cfg)

@@ -54,7 +54,7 @@ def run(args) -> int:
     from legvision.models.errors import CalibrationError
     from legvision.models.io import to_json_text, write_json_atomic, write_text_atomic
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, args.set)
     noise_deg = DEFAULT_NOISE_DEG if args.noise_deg is None else args.noise_deg
     if not np.isfinite(noise_deg) or noise_deg < 0:
         raise CalibrationError(f"--noise-deg must be a non-negative number, got {noise_deg}")

@@ -54,7 +54,7 @@ def setup(args, check):
     from legvision.models.config import load_config
 
     check(args)
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, args.set)
     box = box_from_args(args, cfg.geometry)
     seed = checked_seed(cfg, args.seed)
     check_output_folder(args.out)

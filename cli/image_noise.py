@@ -35,7 +35,7 @@ def run(args) -> int:
         raise ConfigError(f"--frames must be at least 1, got {args.frames}")
     if args.annotated < 0:
         raise ConfigError(f"--annotated must be non-negative, got {args.annotated}")
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, args.set)
     seed = checked_seed(cfg, args.seed)
     out = Path(args.out)
     check_output_folder(out)

@@ -7,17 +7,17 @@ HELP = "print the robot, camera, noise model and controller in use (from the con
 
 
 def add_arguments(p):
-    p.add_argument("--print-config", action="store_true", help="print the full configuration file (a template to copy and edit)")
+    p.add_argument("--print-config", action="store_true", help="print the configuration in use (after --config and --set) as a commented TOML file to copy and edit")
     p.add_argument("--demo", action="store_true", help="also run a short kinematics demo: IK, FK and leg edges at the goal pose")
 
 
 def run(args) -> int:
-    from legvision.models.config import DEFAULT_CONFIG_TEXT, load_config
+    from legvision.models.config import config_template, load_config
 
+    cfg = load_config(args.config, args.set)
     if args.print_config:
-        print(DEFAULT_CONFIG_TEXT, end="")
+        print(config_template(cfg.settings), end="")
         return 0
-    cfg = load_config(args.config)
     print(describe(cfg))
     if args.demo:
         print(demo(cfg))
@@ -28,26 +28,26 @@ def describe(cfg) -> str:
     from legvision.models.camera import observe_legs
     from legvision.models.hexapod import inverse_jacobian_about, inverse_kinematics
 
-    g, cam, raw = cfg.geometry, cfg.camera, cfg.raw
+    g, cam = cfg.geometry, cfg.camera
     home = g.home_pose()
     q, u = inverse_kinematics(g, home)
     D = inverse_jacobian_about(u, home.apply(g.p_EB), home.p)
     seen = observe_legs(g, cam, home).visible
-    r, c, n, k = raw["robot"], raw["camera"], raw["noise"], raw["controller"]
+    r, c, n, k = cfg.robot, cfg.camera_settings, cfg.noise, cfg.controller
     lines = [
         f"configuration: {cfg.source}",
         "robot: Gough-Stewart 'Table de Stewart' (2006 paper, Section VI; angle step 2k*pi/3)",
-        f"  base radius {r['base_radius']} m, alpha {r['base_half_angle_deg']} deg; platform radius {r['platform_radius']} m, beta {r['platform_half_angle_deg']} deg",
-        f"  stroke [{g.stroke_min}, {g.stroke_max}] m, leg cylinder radius {g.leg_radius} m, platform mass {r['platform_mass']} kg",
+        f"  base radius {r.base_radius} m, alpha {r.base_half_angle_deg} deg; platform radius {r.platform_radius} m, beta {r.platform_half_angle_deg} deg",
+        f"  stroke [{g.stroke_min}, {g.stroke_max}] m, leg cylinder radius {g.leg_radius} m, platform mass {r.platform_mass} kg",
         f"  home pose (all legs {g.stroke_min} m): platform {home.p[2]:.4f} m above the base; "
         f"cond(D_inv about the platform centre, m & rad) = {np.linalg.cond(D):.2f}",
         f"camera: {cam.width}x{cam.height} px, fx {cam.fx}, fy {cam.fy}, principal point ({cam.cx}, {cam.cy})",
-        f"  optical centre {c['position']} m looking at {c['target']} m (base frame); rate {c['rate_hz']} Hz "
-        f"(rendered {c['rendered_rate_hz']} Hz); legs visible at home: {int(seen.sum())}/6",
+        f"  optical centre {list(c.position)} m looking at {list(c.target)} m (base frame); rate {c.rate_hz} Hz "
+        f"(rendered {c.rendered_rate_hz} Hz); legs visible at home: {int(seen.sum())}/6",
         f"  self-occlusion model: {'on' if cam.model_occlusions else 'off'} (legs need {cam.min_visible_fraction:g} of each edge visible)",
-        f"noise: edge unit vectors rotated by a random angle uniform in [0, {n['amplitude_deg']}] deg about a uniform axis; seed {n['seed']}",
-        f"controller: lambda {k['gain']}" + (f" adaptive ({k['gain_zero']} -> {k['gain_inf']}, slope {k['slope_zero']})" if k["adaptive"] else " constant")
-        + f"; legs {k['legs']}; joint sensors {'used' if k['use_joint_sensors'] else 'not used (q_med)'}",
+        f"noise: edge unit vectors rotated by a random angle uniform in [0, {n.amplitude_deg}] deg about a uniform axis; seed {n.seed}",
+        f"controller: lambda {k.gain}" + (f" adaptive ({k.gain_zero} -> {k.gain_inf}, slope {k.slope_zero})" if k.adaptive else " constant")
+        + f"; legs {list(k.legs)}; joint sensors {'used' if k.use_joint_sensors else 'not used (q_med)'}",
     ]
     return "\n".join(lines)
 

@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
 from legvision.models.errors import LegvisionError
 
-# (subcommand, module). A module that does not exist yet is skipped.
+# (subcommand, module)
 COMMANDS = [
     ("info", "legvision.cli.info"),
     ("simulate", "legvision.cli.simulate"),
@@ -44,11 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, module_name in COMMANDS:
-        if importlib.util.find_spec(module_name) is None:
-            continue
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=module.HELP, description=getattr(module, "DESCRIPTION", module.HELP))
-        p.add_argument("--config", metavar="FILE", help="TOML configuration (default: the shipped one; see 'legvision info --print-config')")
+        p.add_argument("--config", metavar="FILE", help="TOML configuration (default: the built-in one; see 'legvision info --print-config')")
+        p.add_argument("--set", metavar="SECTION.KEY=VALUE", action="append", default=[],
+                       help="change one configuration value, e.g. --set controller.gain=2 (repeatable; after --config, "
+                            "before the command's own shorthand flags)")
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser

@@ -35,7 +35,7 @@ def run(args) -> int:
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, args.set)
     seed = checked_seed(cfg, args.seed)
     settings = ReproduceSettings.quick(seed, args.workers) if args.quick else ReproduceSettings(seed=seed, workers=args.workers)
     for name, value in (("--reps", args.reps), ("--refined-reps", args.refined_reps)):

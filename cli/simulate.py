@@ -40,22 +40,19 @@ def add_arguments(p):
     p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")
 
 
-def config_with_overrides(cfg, args):
-    """The configuration with the command-line goal, gain-schedule and camera-rate overrides applied (re-validated)."""
-    import copy
-
-    from legvision.models.config import merge_and_validate
-
-    raw = copy.deepcopy(cfg.raw)
-    if args.goal_translation is not None:
-        raw["scenario"]["goal_translation"] = floats(args.goal_translation, 3, "--goal-translation")
-    if args.goal_rotation_deg is not None:
-        raw["scenario"]["goal_rotation_deg"] = floats(args.goal_rotation_deg, 3, "--goal-rotation-deg")
-    if args.adaptive:
-        raw["controller"]["adaptive"] = True
-    if args.camera_rate is not None:
-        raw["camera"]["rendered_rate_hz" if args.camera == "rendered" else "rate_hz"] = args.camera_rate
-    return merge_and_validate(raw, cfg.source)
+def shorthand_overrides(args) -> list[tuple[str, str, object]]:
+    """The command's own flags as configuration overrides (they win over --config and --set)."""
+    rate_key = "rendered_rate_hz" if args.camera == "rendered" else "rate_hz"
+    flags = [("noise", "amplitude_deg", args.noise_deg), ("scenario", "duration", args.duration),
+             ("controller", "gain", args.gain), ("noise", "seed", args.seed), ("camera", rate_key, args.camera_rate),
+             ("controller", "adaptive", True if args.adaptive else None),
+             ("controller", "use_joint_sensors", False if args.no_joint_sensors else None),
+             ("controller", "legs", parse_legs(args.legs) if args.legs is not None else None),
+             ("scenario", "goal_translation",
+              floats(args.goal_translation, 3, "--goal-translation") if args.goal_translation is not None else None),
+             ("scenario", "goal_rotation_deg",
+              floats(args.goal_rotation_deg, 3, "--goal-rotation-deg") if args.goal_rotation_deg is not None else None)]
+    return [(section, key, value) for section, key, value in flags if value is not None]
 
 
 def write_results(out, result, summary: dict, cfg, write_html: bool = True) -> None:
@@ -91,29 +88,16 @@ def run(args) -> int:
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text
 
-    cfg = config_with_overrides(load_config(args.config), args)
-    legs = parse_legs(args.legs) if args.legs is not None else None
+    cfg = load_config(args.config, [*args.set, *shorthand_overrides(args)])
     p_CA = load_calibration(args.calibration)["p_CA"] if args.calibration else None
     out = Path(args.out)
     check_output_folder(out)  # models.io: tries to write, so it also holds for root and /proc
 
-    from legvision.diagrams.closed_loop import (
-        check_run_parameters,
-        check_scenario,
-        resolve_legs,
-        scenario_poses,
-        simulate_closed_loop,
-    )
+    from legvision.diagrams.closed_loop import check_scenario, scenario_poses, simulate_closed_loop
 
-    # Fail fast (one line, nothing written, no server started) on bad values or an impossible scenario.
-    check_run_parameters(
-        cfg.raw["scenario"]["duration"] if args.duration is None else args.duration,
-        cfg.raw["controller"]["gain"] if args.gain is None else args.gain,
-        cfg.noise_deg if args.noise_deg is None else args.noise_deg,
-        cfg.seed if args.seed is None else args.seed, args.camera)
+    # Fail fast (one line, nothing written, no server started) on an impossible scenario.
     start, goal = scenario_poses(cfg)
-    check_scenario(cfg, start, goal, resolve_legs(cfg, legs),
-                   cfg.camera.X_CW.apply(cfg.geometry.p_WA) if p_CA is None else p_CA)
+    check_scenario(cfg, start, goal, cfg.controller.legs, cfg.p_CA_true if p_CA is None else p_CA)
     meshcat = None
     if args.meshcat or not args.no_html:
         import logging
@@ -129,9 +113,7 @@ def run(args) -> int:
                   file=sys.stderr, flush=True)
             time.sleep(3.0)
     result = simulate_closed_loop(
-        cfg, noise_deg=args.noise_deg, duration=args.duration, gain=args.gain, legs=legs,
-        use_joint_sensors=False if args.no_joint_sensors else None, seed=args.seed, p_CA_estimate=p_CA,
-        camera=args.camera, meshcat=meshcat, record_html=meshcat is not None, progress=True,
+        cfg, p_CA_estimate=p_CA, camera=args.camera, meshcat=meshcat, record_html=meshcat is not None, progress=True,
         realtime_rate=1.0 if args.meshcat else None,
     )
     summary = dict(result.summary, calibration_file=args.calibration)

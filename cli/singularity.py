@@ -73,7 +73,7 @@ def run(args) -> int:
             "(check --x/--y/--z and the angle ranges)"
         )
     sys.stderr.write(f"singularity: scanning {len(p)} poses ...\n")
-    legs = list(cfg.section("controller")["legs"])
+    legs = list(cfg.controller.legs)
     values, reachable, seconds = scan_measures(g, cam, R, p, legs=legs)
     summary = summarize_scan(values, reachable, R, p, args.threshold)
     rates = {m: len(p) / seconds[m] for m in MEASURES}
@@ -185,7 +185,7 @@ def _figures(cfg, box, args, out) -> list[str]:
         x = np.tile(base, (A.size, 1))
         x[:, i], x[:, j] = A.ravel(), B.ravel()
         R_WE = rotation_from_rpy(x[:, 3:])
-        values, reachable, _ = scan_measures(g, cfg.camera, R_WE, x[:, :3], legs=cfg.section("controller")["legs"])
+        values, reachable, _ = scan_measures(g, cfg.camera, R_WE, x[:, :3], legs=cfg.controller.legs)
         det = platform_jacobian_determinant(g, R_WE, x[:, :3]).reshape(A.shape)
         ax_a = np.rad2deg(A) if i >= 3 else A
         ax_b = np.rad2deg(B) if j >= 3 else B

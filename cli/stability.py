@@ -72,8 +72,8 @@ def run(args) -> int:
     cfg, box, seed = setup(args, _check)
     g, cam = cfg.geometry, cfg.camera
     noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
-    ctrl = cfg.section("controller")
-    legs, gain = list(ctrl["legs"]), float(ctrl["gain"])
+    ctrl = cfg.controller
+    legs, gain = list(ctrl.legs), float(ctrl.gain)
     rng = np.random.default_rng(seed)
     goal = cfg.goal_pose()
     p_CA = cam.X_CW.apply(g.p_WA)
@@ -105,8 +105,8 @@ def run(args) -> int:
     radius_34, _, curve_34 = st.robustness_radius(true, u_hat, q_hat, u_d, directions, legs, conditions=("34",))
 
     sys.stderr.write("stability: linearizing the loop at the goal ...\n")
-    period = 1.0 / float(cfg.section("camera")["rate_hz"])
-    kw = dict(gain=gain, legs=tuple(legs), use_joint_sensors=bool(ctrl["use_joint_sensors"]))
+    period = 1.0 / float(cfg.camera_settings.rate_hz)
+    kw = dict(gain=gain, legs=tuple(legs), use_joint_sensors=bool(ctrl.use_joint_sensors))
     perfect = lin.ServoLoop(g, cam, goal, **kw)
     estimated = lin.ServoLoop(g, cam, goal, p_CA_hat=p_CA_hat, **kw)
     ev_perfect = lin.continuous_eigenvalues(perfect)
@@ -121,13 +121,14 @@ def run(args) -> int:
         drake = _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, directions[0], radii,
                                      {"perfect": rates_perfect, "estimate": rates_est}, gain, float(goal_margins["34"][0]))
 
-    duration = float(cfg.section("scenario")["duration"])
+    duration = float(cfg.scenario.duration)
     drake_summary = None
     if args.drake:
         from legvision.diagrams.closed_loop import simulate_closed_loop
 
         sys.stderr.write("stability: Drake closed loop from home to the goal ...\n")
-        sim = simulate_closed_loop(cfg, noise_deg=noise_deg, seed=seed, p_CA_estimate=p_CA_hat)
+        sim = simulate_closed_loop(cfg.with_overrides([("noise", "amplitude_deg", noise_deg), ("noise", "seed", seed)]),
+                                   p_CA_estimate=p_CA_hat)
         trajectory, drake_summary = sim.platform_poses, sim.summary
     else:
         sys.stderr.write("stability: kinematic loop from home to the goal ...\n")
@@ -193,7 +194,7 @@ def run(args) -> int:
 
 def _controller_q(legs_state, geometry, ctrl):
     """q_hat of eq. (27) as the controller uses it: the joint values, or q_med without joint sensors."""
-    return legs_state.q if ctrl["use_joint_sensors"] else np.full_like(legs_state.q, geometry.q_median)
+    return legs_state.q if ctrl.use_joint_sensors else np.full_like(legs_state.q, geometry.q_median)
 
 
 def _pairs(ev):
@@ -254,9 +255,9 @@ def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain):
     from legvision.models.errors import KinematicsError
 
     g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
-    ctrl = cfg.section("controller")
-    legs = list(ctrl["legs"])
-    kw = dict(gain=gain, legs=tuple(legs), use_joint_sensors=bool(ctrl["use_joint_sensors"]))
+    ctrl = cfg.controller
+    legs = list(ctrl.legs)
+    kw = dict(gain=gain, legs=tuple(legs), use_joint_sensors=bool(ctrl.use_joint_sensors))
     goal_true = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
     q_hat = _controller_q(goal_true, g, ctrl)
     drake, kinematic, bound = [], [], []
@@ -266,7 +267,7 @@ def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain):
         drake.append(float(lin.drake_loop_linearization(cfg, p_hat, settle_periods=settle, window_periods=window).rates[0].real))
         try:
             kinematic.append(float(lin.sampled_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=p_hat, **kw), 1.0 / float(
-                cfg.section("camera")["rate_hz"]))[1][0].real))
+                cfg.camera_settings.rate_hz))[1][0].real))
         except (KinematicsError, np.linalg.LinAlgError):
             kinematic.append(None)
         m = st.condition_margins(goal_true, goal_true.u_C, p_hat[None], q_hat, goal_true.u_C, legs)["34"]

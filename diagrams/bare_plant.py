@@ -45,7 +45,7 @@ def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: 
     context = simulator.get_mutable_context()
     hexapod.set_initial_pose(context, X_WE0 if X_WE0 is not None else cfg.geometry.home_pose())
     simulator.Initialize()
-    dt = float(cfg.raw["simulation"]["time_step"])
+    dt = cfg.simulation.time_step
     period = dt if sample_period is None else min(float(sample_period), duration)
     n = max(1, int(round(duration / period)))
     actuation_context = hexapod.actuation.GetMyContextFromRoot(context)

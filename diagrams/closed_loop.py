@@ -6,7 +6,7 @@
 
 `simulate_closed_loop` checks the scenario (stroke, singularity of N^T at the goal, visible legs),
 builds the diagram, runs it, samples every signal once per camera period and returns them with
-the summary of issue 3 (docs/simulate.md).
+the summary of docs/simulate.md.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from legvision.diagrams.plant import add_actuated_hexapod
+from legvision.diagrams.rendered_camera import add_rendered_leg_camera
 from legvision.models.camera import observe_legs
 from legvision.models.errors import ConfigError, KinematicsError, VisibilityError
 from legvision.models.hexapod import inverse_kinematics, within_stroke
@@ -30,7 +31,7 @@ from legvision.models.vision_kinematics import interaction_matrices_M, interacti
 from legvision.systems.desired_leg_directions import DesiredLegDirections, desired_leg_directions
 from legvision.systems.leg_camera import LegCamera
 from legvision.systems.leg_direction_estimator import LegDirectionEstimator
-from legvision.systems.leg_servo_controller import GainSchedule, LegServoController, check_leg_selection
+from legvision.systems.leg_servo_controller import LegServoController, check_leg_selection
 
 # N^T at the goal is called singular below this ratio of its extreme singular values.
 SINGULAR_RCOND = 1e-6
@@ -64,12 +65,6 @@ def scenario_poses(cfg) -> tuple[Pose, Pose]:
     """(start, goal) of Section VI-B: all legs at q_min, then the configured goal offset."""
     start = cfg.geometry.home_pose()
     return start, cfg.goal_pose(start)
-
-
-def resolve_legs(cfg, legs=None) -> tuple[int, ...]:
-    """The servoed legs: `legs` or the configuration's, checked (at least three, distinct, 0..5)."""
-
-    return check_leg_selection(cfg.raw["controller"]["legs"] if legs is None else legs)
 
 
 def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
@@ -117,20 +112,6 @@ def transient_log_slope(times: np.ndarray, values: np.ndarray, margin: float = 1
     return fitted_log_slope(times[:end], values[:end])
 
 
-def check_run_parameters(duration: float, gain: float, noise_deg: float, seed: int, camera: str = "geometric") -> None:
-    """Raise ConfigError for a non-positive duration or gain, a negative noise or seed, an unknown camera."""
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"duration must be positive, got {duration} s")
-    if not (np.isfinite(gain) and gain > 0):
-        raise ConfigError(f"gain must be positive, got {gain}")
-    if not (np.isfinite(noise_deg) and noise_deg >= 0):
-        raise ConfigError(f"noise must be a non-negative angle, got {noise_deg} deg")
-    if seed < 0:
-        raise ConfigError(f"seed must be a non-negative integer, got {seed}")
-    if camera not in CAMERAS:
-        raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
-
-
 def fitted_log_slope(times: np.ndarray, values: np.ndarray) -> float | None:
     """Least-squares slope of log(values) against time (1/s), over samples above FIT_FLOOR."""
     keep = np.isfinite(values) & (values > FIT_FLOOR)
@@ -165,32 +146,37 @@ def show_leg_camera(meshcat, camera, target_W) -> None:
     meshcat.SetCameraPose(eye, target_W)
 
 
-def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joint_sensors: bool, noise_deg: float,
-                      seed: int, camera: str = "geometric", meshcat=None, start: Pose | None = None) -> ClosedLoopDiagram:
-    """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired."""
+def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, camera: str = "geometric", meshcat=None,
+                      start: Pose | None = None) -> ClosedLoopDiagram:
+    """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired.
 
+    The gain schedule, servoed legs, joint sensors, noise and seed come from `cfg`; `p_CA` is the ^cA_i
+    the controller uses (the true ones or a calibration's).
+    """
+    if camera not in CAMERAS:
+        raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    ctrl = cfg.controller
+    legs = check_leg_selection(ctrl.legs)
+    use_joint_sensors = ctrl.use_joint_sensors
 
     g = cfg.geometry
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg)
     if camera == "geometric":
-        rate = float(cfg.raw["camera"]["rate_hz"])
-        cam = builder.AddNamedSystem("leg_camera", LegCamera(g, cfg.camera, noise_deg, rate, seed, hexapod.platform_body_index))
+        rate = cfg.camera_settings.rate_hz
+        cam = builder.AddNamedSystem("leg_camera", LegCamera(g, cfg.camera, cfg.noise_deg, rate, cfg.seed,
+                                                             hexapod.platform_body_index))
         builder.Connect(hexapod.body_poses_output, cam.GetInputPort("body_poses"))
         camera_outputs = {name: cam.GetOutputPort(name) for name in ("leg_edges", "leg_visibility", "leg_edges_pixels")}
     else:
-        try:
-            from legvision.diagrams.rendered_camera import add_rendered_leg_camera
-        except ImportError as exc:
-            raise ConfigError(f"--camera rendered needs diagrams/rendered_camera.py, which cannot be imported ({exc})") from None
-        rate = float(cfg.raw["camera"]["rendered_rate_hz"])
+        rate = cfg.camera_settings.rendered_rate_hz
         rendered = add_rendered_leg_camera(builder, hexapod, cfg, rate_hz=rate, start_pose=start)
         camera_outputs = {"leg_edges": rendered.leg_edges_output, "leg_visibility": rendered.leg_visibility_output}
     estimator = builder.AddNamedSystem("leg_direction_estimator", LegDirectionEstimator(g, cfg.camera))
     desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
     latency = min(CONTROLLER_LATENCY_S, 0.25 / rate)
     controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
-        p_CA, g, schedule, legs, use_joint_sensors, rate_hz=rate, latency_s=latency))
+        p_CA, g, ctrl.gain_schedule(), legs, use_joint_sensors, rate_hz=rate, latency_s=latency))
     for name in ("leg_edges", "leg_visibility"):
         builder.Connect(camera_outputs[name], estimator.GetInputPort(name))
     for name in ("leg_directions", "leg_validity"):
@@ -204,7 +190,7 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, schedule, legs, use_joi
 
         visualizer = MeshcatVisualizer.AddToBuilder(builder, hexapod.scene_graph, meshcat,
                                                     MeshcatVisualizerParams(publish_period=1.0 / 30.0))
-        show_leg_camera(meshcat, cfg.camera, np.asarray(cfg.raw["camera"]["target"], dtype=float))
+        show_leg_camera(meshcat, cfg.camera, np.asarray(cfg.camera_settings.target, dtype=float))
     logged = {**camera_outputs,
               **{name: estimator.GetOutputPort(name) for name in ("leg_directions", "leg_validity")},
               **{name: controller.GetOutputPort(name) for name in
@@ -274,34 +260,31 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
     return ClosedLoopRun(times, rows, poses, wall, cpu, total_wall, html)
 
 
-def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=None, use_joint_sensors=None,
-                         seed=None, p_CA_estimate=None, camera="geometric", meshcat=None,
+def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", meshcat=None,
                          goal: Pose | None = None, record_html: bool = False, progress: bool = False,
                          realtime_rate: float | None = None) -> ClosedLoopResult:
-    """Run the leg-direction servo (eq. 32) on the multibody hexapod; None = take it from cfg.
+    """Run the leg-direction servo (eq. 32) on the multibody hexapod, with the settings of `cfg`.
 
-    Args beyond docs/interfaces.md: goal (default cfg.goal_pose of the home pose), record_html
-    (with meshcat: a standalone Meshcat recording in result.meshcat_html), progress (stderr),
-    realtime_rate (pace the simulation, e.g. 1.0 to watch it live in Meshcat).
+    Args:
+        cfg: the configuration (noise, gain, legs, duration, ...: `cfg.with_overrides` changes them).
+        p_CA_estimate: the ^cA_i the controller uses (6, 3); default the true ones.
+        camera: "geometric" (exact edges + noise model) or "rendered" (VTK images + edge tracker).
+        goal: default cfg.goal_pose of the home pose.
+        record_html: with meshcat, a standalone Meshcat recording in result.meshcat_html.
+        progress: report the simulated time on stderr.
+        realtime_rate: pace the simulation, e.g. 1.0 to watch it live in Meshcat.
     """
-
-    ctrl_cfg = cfg.raw["controller"]
-    noise_deg = cfg.noise_deg if noise_deg is None else float(noise_deg)
-    duration = float(cfg.raw["scenario"]["duration"] if duration is None else duration)
-    gain = float(ctrl_cfg["gain"] if gain is None else gain)
-    legs = resolve_legs(cfg, legs)
-    use_joint_sensors = bool(ctrl_cfg["use_joint_sensors"] if use_joint_sensors is None else use_joint_sensors)
-    seed = cfg.seed if seed is None else int(seed)
-    check_run_parameters(duration, gain, noise_deg, seed, camera)
-    true_p_CA = cfg.camera.X_CW.apply(cfg.geometry.p_WA)
+    ctrl = cfg.controller
+    noise_deg, duration, gain, seed = cfg.noise_deg, cfg.scenario.duration, ctrl.gain, cfg.seed
+    legs = check_leg_selection(ctrl.legs)
+    use_joint_sensors = ctrl.use_joint_sensors
+    true_p_CA = cfg.p_CA_true
     p_CA = true_p_CA if p_CA_estimate is None else np.asarray(p_CA_estimate, dtype=float).reshape(6, 3)
     start, default_goal = scenario_poses(cfg)
     goal = default_goal if goal is None else goal
     rcond = check_scenario(cfg, start, goal, legs, p_CA)
-    schedule = GainSchedule(gain, bool(ctrl_cfg["adaptive"]), float(ctrl_cfg["gain_zero"]),
-                            float(ctrl_cfg["gain_inf"]), float(ctrl_cfg["slope_zero"]))
-
-    loop = build_closed_loop(cfg, goal, p_CA, schedule, legs, use_joint_sensors, noise_deg, seed, camera, meshcat, start)
+    schedule = ctrl.gain_schedule()
+    loop = build_closed_loop(cfg, goal, p_CA, camera, meshcat, start)
     run = run_and_log(loop, start, duration, progress, realtime_rate, meshcat, record_html)
     n = len(run.times)
     leg_error_sq = np.sum(run.signals["servo_error"].reshape(n, 6, 3) ** 2, axis=2)
@@ -314,7 +297,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
         use_joint_sensors=use_joint_sensors, seed=seed, camera=camera, camera_rate_hz=loop.rate_hz,
         calibrated_p_CA=p_CA_estimate is not None,
         p_CA_estimate_error_max_mm=float(1e3 * np.max(np.linalg.norm(p_CA - true_p_CA, axis=1))),
-        goal_rcond=rcond, time_step_s=float(cfg.raw["simulation"]["time_step"]),
+        goal_rcond=rcond, time_step_s=cfg.simulation.time_step,
         wall_time_s=run.wall_time_s, real_time_factor=simulated / run.wall_time_s,
         wall_time_with_logging_s=run.wall_time_with_logging_s, cpu_time_s=run.cpu_time_s,
         cpu_real_time_factor=simulated / max(run.cpu_time_s, 1e-9),
@@ -323,7 +306,7 @@ def simulate_closed_loop(cfg, noise_deg=None, duration=None, gain=None, legs=Non
 
 
 def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
-    """The summary.json of issue 3: final errors, decay rate, run parameters, constraint and stroke checks."""
+    """The summary.json (docs/simulate.md): final errors, decay rate, run parameters, constraint and stroke checks."""
     g = cfg.geometry
     final, goal = result.platform_poses[-1], result.goal
     servoed = run["legs"]

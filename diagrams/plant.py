@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.geometry import Box, Cylinder, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ApplyMultibodyPlantConfig, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ApplyMultibodyPlantConfig
 from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UnitInertia, UniversalJoint
 
 from legvision.models.errors import KinematicsError
@@ -155,10 +155,9 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
     universal_joints, prismatic_joints, pistons, actuators, R_WF).
     """
     g: HexapodGeometry = cfg.geometry
-    robot = cfg.raw["robot"]
-    time_step = float(cfg.raw["simulation"]["time_step"])
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
-    ApplyMultibodyPlantConfig(MultibodyPlantConfig(time_step=time_step, discrete_contact_approximation="sap"), plant)
+    robot = cfg.robot
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, cfg.simulation.time_step)
+    ApplyMultibodyPlantConfig(cfg.simulation.plant_config(), plant)
 
     # Base: welded to the world; W = base frame. Its visual disc lies just below z = 0.
     base_radius = float(np.max(np.linalg.norm(g.p_WA[:, :2], axis=1)))
@@ -171,7 +170,7 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
 
     # Platform: free body E, mass from the configuration, a thin disc just above the B_i plane.
     platform_radius = float(np.max(np.linalg.norm(g.p_EB[:, :2], axis=1)))
-    mass = float(robot["platform_mass"])
+    mass = robot.platform_mass
     platform = plant.AddRigidBody(
         "platform", SpatialInertia(mass, np.zeros(3), UnitInertia.SolidCylinder(platform_radius, 0.02, [0, 0, 1]))
     )
@@ -230,14 +229,14 @@ def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAU
                          max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> ActuatedHexapod:
     """Plant + scene graph + leg encoders + leg velocity actuation, wired in `builder`.
 
-    `max_leg_speed` (m/s) is the drive's speed limit (diagrams/actuation.py; inf = none).
+    `max_leg_speed` (m/s) is the drive's speed limit (systems/leg_velocity_actuation.py; inf = none).
 
     The caller connects `command_input` (leg_velocity_command, 6 m/s) and calls
     `set_initial_pose(root_context, X_WE)` once the diagram context exists.
     """
     plant, scene_graph, parts = build_hexapod_plant(builder, cfg, kp, kd)
-    time_step = float(cfg.raw["simulation"]["time_step"])
-    actuation = builder.AddNamedSystem("leg_velocity_actuation", LegVelocityActuation(cfg.geometry, time_step, max_leg_speed))
+    actuation = builder.AddNamedSystem("leg_velocity_actuation",
+                                       LegVelocityActuation(cfg.geometry, cfg.simulation.time_step, max_leg_speed))
     builder.Connect(actuation.GetOutputPort("desired_state"), plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
     encoders = builder.AddNamedSystem("leg_encoders", LegEncoders(plant, parts["prismatic_joints"]))
     builder.Connect(plant.get_state_output_port(), encoders.get_input_port(0))

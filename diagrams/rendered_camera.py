@@ -111,13 +111,13 @@ def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None,
                             region_of_interest: bool = True):
     """Add renderer, RgbdSensor and LegEdgeTracker to `builder` for the plant `hexapod` (docs/interfaces.md).
 
-    rate_hz: frame rate (default cfg.raw['camera']['rendered_rate_hz']). start_pose: the known pose the
+    rate_hz: frame rate (default camera.rendered_rate_hz of the configuration). start_pose: the known pose the
     tracker starts from (default the home pose, Section VI-B); use `.initialize` for another one later.
     region_of_interest: feed the tracker through a RegionOfInterestCamera (only the rectangle it needs
     is rendered); False: the full RgbdSensor image.
     """
 
-    rate = float(cfg.raw["camera"]["rendered_rate_hz"] if rate_hz is None else rate_hz)
+    rate = cfg.camera_settings.rendered_rate_hz if rate_hz is None else float(rate_hz)
     ensure_renderer(hexapod.scene_graph)
     sensor = builder.AddSystem(make_rgbd_sensor(hexapod.scene_graph, cfg.camera))
     sensor.set_name("rendered_leg_camera")

@@ -14,15 +14,13 @@ import numpy as np
 from legvision.diagrams.closed_loop import build_closed_loop, fitted_log_slope, run_and_log, scenario_poses
 from legvision.models.config import load_config
 from legvision.models.so3 import rotation_angle_between
-from legvision.systems.leg_servo_controller import GainSchedule
 
 duration = 1.0 if os.environ.get("LEGVISION_EXAMPLE_QUICK") else 5.0
 cfg = load_config()
 start, goal = scenario_poses(cfg)  # Section VI-B: all legs at q_min -> 10 cm up, 15 deg about x
 p_CA = cfg.camera.X_CW.apply(cfg.geometry.p_WA)  # the true ^cA_i (example 03 estimates them)
 
-loop = build_closed_loop(cfg, goal, p_CA, GainSchedule(gain=1.0), legs=range(6), use_joint_sensors=True,
-                         noise_deg=0.0, seed=0)
+loop = build_closed_loop(cfg, goal, p_CA)  # gain, legs, noise from cfg: lambda = 1, six legs, no noise
 run = run_and_log(loop, start, duration)  # every port sampled once per camera period
 
 E = run.signals["servo_error"]  # (n, 18): the six e_i of eq. (20)

@@ -1,153 +1,333 @@
-"""The configuration file: one TOML file for robot, camera, noise, controller and scenario.
+"""The configuration: a typed schema of frozen dataclasses, read from TOML.
 
-`load_config(path)` reads a user file over the shipped defaults (models/default_config.toml)
-and validates every value; a problem raises ConfigError naming the key.
+`Settings` holds one dataclass per TOML table (robot, camera, noise, controller, scenario, simulation);
+each field carries its default, its unit and help (printed as the comment of `legvision info
+--print-config`) and its range. `load_config(path, overrides)` reads a user file over the defaults,
+applies `section.key=value` overrides (the CLI's `--set`), refuses unknown keys, wrong types and
+impossible values with one ConfigError naming the key, and builds the models (`Config.geometry`,
+`Config.camera`).
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 import tomllib
-from dataclasses import dataclass
-from importlib import resources
+import types
+import typing
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from legvision.models.camera import CameraModel, look_at, observe_legs
 from legvision.models.errors import ConfigError
+from legvision.models.gain import GainSchedule
 from legvision.models.hexapod import HexapodGeometry, table_de_stewart
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rpy
 
-DEFAULT_CONFIG_TEXT = resources.files("legvision.models").joinpath("default_config.toml").read_text()
+
+def _field(default, help: str, *, minimum: float | None = None, positive: bool = False, maximum: float | None = None,
+           length: int | None = None):
+    """A schema field: default, help (the TOML comment) and range (checked by `_check_range`)."""
+    meta = {"help": help, "minimum": minimum, "positive": positive, "maximum": maximum, "length": length}
+    return field(default=default, metadata=meta)
 
 
-def _defaults() -> dict[str, dict[str, Any]]:
-    return tomllib.loads(DEFAULT_CONFIG_TEXT)
+@dataclass(frozen=True)
+class RobotConfig:
+    """The DeltaLab "Table de Stewart" of Section VI of the 2006 paper (misprint corrected, see README)."""
+
+    base_radius: float = _field(0.270, "R_b, m", positive=True)
+    base_half_angle_deg: float = _field(4.25, "alpha, deg")
+    platform_radius: float = _field(0.195, "R_e, m", positive=True)
+    platform_half_angle_deg: float = _field(5.885, "beta, deg")
+    stroke_min: float = _field(0.345, "shortest leg, m", positive=True)
+    stroke_max: float = _field(0.485, "longest leg, m", positive=True)
+    leg_radius: float = _field(0.02, "radius of the observed cylinder of each leg (axis through A_i), m", positive=True)
+    platform_mass: float = _field(2.0, "kg, for the Drake plant", positive=True)
 
 
-# Keys that may be absent from the defaults but are accepted.
-_OPTIONAL = {"camera": {"cx": float, "cy": float}}
+@dataclass(frozen=True)
+class CameraConfig:
+    """The leg camera: pinhole intrinsics, its pose (look-at in the base frame), rates and the occlusion model."""
+
+    width: int = _field(1024, "pixels", positive=True)
+    height: int = _field(768, "pixels", positive=True)
+    fx: float = _field(1024.0, "focal length in pixels (4.8 mm lens of the experiment)", positive=True)
+    fy: float = _field(1024.0, "focal length in pixels", positive=True)
+    cx: float | None = _field(None, "principal point, pixels (default: the image centre)")
+    cy: float | None = _field(None, "principal point, pixels (default: the image centre)")
+    position: tuple[float, float, float] = _field((1.0, 0.0, 0.35), "optical centre in the base frame, m", length=3)
+    target: tuple[float, float, float] = _field((0.0, 0.0, 0.2), "point the optical axis passes through, m", length=3)
+    rate_hz: float = _field(50.0, "geometric camera sampling rate, Hz", positive=True)
+    rendered_rate_hz: float = _field(15.0, "rendered camera frame rate (the experiment's camera), Hz", positive=True)
+    model_occlusions: bool = _field(False, "geometric camera: flag legs hidden by other legs or the discs (docs/occlusion.md)")
+    min_visible_fraction: float = _field(0.5, "with model_occlusions: share of each edge that must stay visible, in (0, 1]",
+                                         positive=True, maximum=1.0)
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """The edge noise of Section VI-A: each edge's unit vector rotated by a random angle about a random axis."""
+
+    amplitude_deg: float = _field(0.0, "maximal rotation angle of each edge's unit vector, deg", minimum=0.0)
+    seed: int = _field(0, "random seed of every draw", minimum=0)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The leg-direction servo (eq. 28-32) and ViSP's adaptive gain."""
+
+    gain: float = _field(1.0, "lambda of eq. (28), 1/s", positive=True)
+    adaptive: bool = _field(False, "ViSP-style adaptive gain lambda(||E||_inf) instead of a constant")
+    gain_zero: float = _field(4.0, "adaptive: lambda(0)", positive=True)
+    gain_inf: float = _field(1.0, "adaptive: lambda(infinity)", positive=True)
+    slope_zero: float = _field(30.0, "adaptive: -lambda'(0)", positive=True)
+    legs: tuple[int, ...] = _field((0, 1, 2, 3, 4, 5), "legs used in the servo, 0-based (at least three, necessary condition 1)")
+    use_joint_sensors: bool = _field(True, "false: q_med instead of q_i in eq. (27)")
+
+    def gain_schedule(self) -> GainSchedule:
+        return GainSchedule(self.gain, self.adaptive, self.gain_zero, self.gain_inf, self.slope_zero)
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Section VI-B: start with all legs at minimum length; goal = a translation along the platform z axis,
+    then a rotation about its axes (roll, pitch, yaw relative to the start)."""
+
+    goal_translation: tuple[float, float, float] = _field((0.0, 0.0, 0.10), "goal offset in the start platform frame, m", length=3)
+    goal_rotation_deg: tuple[float, float, float] = _field((15.0, 0.0, 0.0), "roll, pitch, yaw of the goal relative to the start, deg", length=3)
+    duration: float = _field(10.0, "simulated time, s", positive=True)
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """The Drake MultibodyPlant settings (a MultibodyPlantConfig, as in Drake's hardware_sim example)."""
+
+    time_step: float = _field(0.005, "discrete MultibodyPlant step, s", positive=True)
+    discrete_contact_approximation: Literal["sap"] = _field("sap", "SAP: the only solver that closes the legs' ball constraints")
+
+    def plant_config(self):
+        from pydrake.multibody.plant import MultibodyPlantConfig
+
+        return MultibodyPlantConfig(time_step=self.time_step, discrete_contact_approximation=self.discrete_contact_approximation)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The whole configuration file, one field per TOML table."""
+
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+
+
+# --- reading values against the schema -------------------------------------------------------------------
+
+
+def _check_value(key: str, value: Any, annotation: Any, meta: dict) -> Any:
+    """`value` from TOML checked against the field's type (and converted: lists to tuples, ints to floats)."""
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        if value is None:
+            return None
+        return _check_value(key, value, next(a for a in args if a is not type(None)), meta)
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if annotation in (int, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+        if annotation is int and not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+        return annotation(value)
+    if origin is Literal:
+        if value not in args:
+            raise ConfigError(f"{key}: expected one of {', '.join(map(repr, args))}, got {value!r}")
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {value!r}")
+        return value
+    if origin is tuple:
+        variable = len(args) == 2 and args[1] is Ellipsis
+        n = meta.get("length") or (None if variable else len(args))
+        item = args[0]
+        what = "integers" if item is int else "numbers"
+        if not isinstance(value, (list, tuple)) or (n is not None and len(value) != n):
+            raise ConfigError(f"{key}: expected a list of {n if n is not None else ''}{' ' if n else ''}{what}, got {value!r}")
+        return tuple(_check_value(key, v, item, {}) for v in value)
+    raise TypeError(f"{key}: unsupported schema type {annotation!r}")  # a schema bug, not a user error
+
+
+def _check_range(key: str, value: Any, meta: dict) -> None:
+    if value is None or isinstance(value, (bool, str, tuple)):
+        return
+    if meta.get("positive") and not value > 0:
+        raise ConfigError(f"{key}: must be positive, got {value}")
+    minimum = meta.get("minimum")
+    if minimum is not None and value < minimum:
+        bound = "non-negative" if minimum == 0 else f"at least {minimum}"
+        raise ConfigError(f"{key}: must be {bound}, got {value}")
+    if meta.get("maximum") is not None and value > meta["maximum"]:
+        raise ConfigError(f"{key}: must be at most {meta['maximum']}, got {value}")
+
+
+def _section_fields(cls) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(cls)}
+
+
+def _apply(settings: Settings, user: dict[str, Any]) -> Settings:
+    """`settings` with the tables of `user` applied (unknown sections and keys refused)."""
+    sections = _section_fields(Settings)
+    hints = {name: typing.get_type_hints(f.default_factory) for name, f in sections.items()}
+    replaced = {}
+    for section, table in user.items():
+        if section not in sections:
+            raise ConfigError(f"unknown section [{section}] (known: {', '.join(sections)})")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{section}: expected a table")
+        current = replaced.get(section, getattr(settings, section))
+        fields = _section_fields(type(current))
+        values = {}
+        for key, value in table.items():
+            full = f"{section}.{key}"
+            if key not in fields:
+                raise ConfigError(f"unknown key {full} (known: {', '.join(fields)})")
+            values[key] = _check_value(full, value, hints[section][key], fields[key].metadata)
+            _check_range(full, values[key], fields[key].metadata)
+        replaced[section] = dataclasses.replace(current, **values)
+    return dataclasses.replace(settings, **replaced)
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """'controller.gain=2' -> ('controller', 'gain', 2); the value is read as TOML, else kept as a string."""
+    key, sep, value_text = text.partition("=")
+    section, dot, name = key.strip().partition(".")
+    if not sep or not dot or not section or not name:
+        raise ConfigError(f"--set {text!r}: expected SECTION.KEY=VALUE, for instance controller.gain=2")
+    try:
+        value = tomllib.loads(f"v = {value_text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = value_text.strip()
+    return section, name, value
+
+
+def _overrides_as_tables(overrides) -> dict[str, dict[str, Any]]:
+    tables: dict[str, dict[str, Any]] = {}
+    for item in overrides or ():
+        section, name, value = parse_override(item) if isinstance(item, str) else item
+        tables.setdefault(section, {})[name] = value
+    return tables
+
+
+# --- the validated configuration and its models ----------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class Config:
-    """Validated configuration; `raw` keeps the merged tables for reports."""
+    """The validated settings and the models built from them (geometry, camera), with where they came from."""
 
-    raw: dict[str, dict[str, Any]]
+    settings: Settings
     geometry: HexapodGeometry
     camera: CameraModel
     source: str
 
-    def section(self, name: str) -> dict[str, Any]:
-        return self.raw[name]
+    @property
+    def robot(self) -> RobotConfig:
+        return self.settings.robot
+
+    @property
+    def camera_settings(self) -> CameraConfig:
+        return self.settings.camera
+
+    @property
+    def noise(self) -> NoiseConfig:
+        return self.settings.noise
+
+    @property
+    def controller(self) -> ControllerConfig:
+        return self.settings.controller
+
+    @property
+    def scenario(self) -> ScenarioConfig:
+        return self.settings.scenario
+
+    @property
+    def simulation(self) -> SimulationConfig:
+        return self.settings.simulation
 
     @property
     def noise_deg(self) -> float:
-        return float(self.raw["noise"]["amplitude_deg"])
+        return self.settings.noise.amplitude_deg
 
     @property
     def seed(self) -> int:
-        return int(self.raw["noise"]["seed"])
+        return self.settings.noise.seed
+
+    @cached_property
+    def p_CA_true(self) -> np.ndarray:
+        """The true ^cA_i (6, 3): the base attachment points in the camera frame."""
+        return self.camera.X_CW.apply(self.geometry.p_WA)
 
     def goal_pose(self, start: Pose | None = None) -> Pose:
         """X_WE of the goal: the start pose moved along its own z, then rotated about its own axes."""
-        s = self.raw["scenario"]
+        s = self.settings.scenario
         start = start if start is not None else self.geometry.home_pose()
-        offset = Pose(rotation_from_rpy(np.deg2rad(s["goal_rotation_deg"])), s["goal_translation"])
+        offset = Pose(rotation_from_rpy(np.deg2rad(s.goal_rotation_deg)), np.asarray(s.goal_translation, dtype=float))
         return start @ offset
 
+    def with_overrides(self, overrides) -> Config:
+        """This configuration with `section.key=value` overrides (strings, or (section, key, value) triples), re-validated."""
+        return build_config(_apply(self.settings, _overrides_as_tables(overrides)), self.source)
 
-def _check_type(key: str, value: Any, expected: Any) -> Any:
-    if isinstance(expected, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key}: expected true or false, got {value!r}")
-        return value
-    if isinstance(expected, (int, float)) and not isinstance(expected, bool):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{key}: expected a number, got {value!r}")
-        if not np.isfinite(value):
-            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
-        if isinstance(expected, int) and not isinstance(value, int):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
-        return value
-    if isinstance(expected, list):
-        if not isinstance(value, list) or len(value) != len(expected) and key.split(".")[-1] != "legs":
-            raise ConfigError(f"{key}: expected a list of {len(expected)} numbers, got {value!r}")
-        for v in value:
-            _check_type(key, v, expected[0])
-        return value
-    return value
+    def as_dict(self) -> dict[str, dict[str, Any]]:
+        """The settings as nested plain tables (lists for tuples), for manifests and reports."""
+        return to_tables(self.settings)
 
 
-def merge_and_validate(user: dict[str, Any], source: str = "defaults") -> Config:
-    """Merge `user` tables over the defaults, check keys, types and ranges, build the models."""
-    raw = _defaults()
-    for section, table in user.items():
-        if section not in raw:
-            raise ConfigError(f"unknown section [{section}] (known: {', '.join(raw)})")
-        if not isinstance(table, dict):
-            raise ConfigError(f"{section}: expected a table")
-        for key, value in table.items():
-            full = f"{section}.{key}"
-            optional = _OPTIONAL.get(section, {})
-            if key in raw[section]:
-                raw[section][key] = _check_type(full, value, raw[section][key])
-            elif key in optional:
-                raw[section][key] = _check_type(full, value, optional[key]())
-            else:
-                raise ConfigError(f"unknown key {full}")
-    return _build(raw, source)
+def to_tables(settings: Settings) -> dict[str, dict[str, Any]]:
+    return {name: {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(getattr(settings, name)).items()}
+            for name in _section_fields(Settings)}
 
 
-def _positive(raw, section, key, strict=True):
-    v = raw[section][key]
-    if v < 0 or (strict and v == 0):
-        raise ConfigError(f"{section}.{key}: must be {'positive' if strict else 'non-negative'}, got {v}")
-
-
-def _build(raw: dict[str, dict[str, Any]], source: str) -> Config:
-    for key in ("base_radius", "platform_radius", "stroke_min", "stroke_max", "leg_radius", "platform_mass"):
-        _positive(raw, "robot", key)
-    r = raw["robot"]
-    if r["stroke_min"] >= r["stroke_max"]:
-        raise ConfigError(f"robot.stroke_min ({r['stroke_min']}) must be smaller than robot.stroke_max ({r['stroke_max']})")
-    for key in ("width", "height", "fx", "fy", "rate_hz", "rendered_rate_hz"):
-        _positive(raw, "camera", key)
-    if not 0.0 < raw["camera"]["min_visible_fraction"] <= 1.0:
-        raise ConfigError(f"camera.min_visible_fraction: must lie in (0, 1], got {raw['camera']['min_visible_fraction']}")
-    _positive(raw, "noise", "amplitude_deg", strict=False)
-    _positive(raw, "noise", "seed", strict=False)
-    _positive(raw, "controller", "gain")
-    for key in ("gain_zero", "gain_inf", "slope_zero"):
-        _positive(raw, "controller", key)
-    _positive(raw, "scenario", "duration")
-    _positive(raw, "simulation", "time_step")
-    legs = raw["controller"]["legs"]
-    if len(set(legs)) != len(legs) or any(not 0 <= i <= 5 for i in legs):
-        raise ConfigError(f"controller.legs: expected distinct leg indices in 0..5, got {legs}")
-    if len(legs) < 3:
-        raise ConfigError(f"controller.legs: at least three legs are needed (necessary condition 1), got {legs}")
+def build_config(settings: Settings, source: str = "defaults") -> Config:
+    """Cross-field checks and the models: geometry, camera; the camera must see three legs at home."""
+    r, c, k = settings.robot, settings.camera, settings.controller
+    if r.stroke_min >= r.stroke_max:
+        raise ConfigError(f"robot.stroke_min ({r.stroke_min}) must be smaller than robot.stroke_max ({r.stroke_max})")
+    if len(set(k.legs)) != len(k.legs) or any(not 0 <= i <= 5 for i in k.legs):
+        raise ConfigError(f"controller.legs: expected distinct leg indices in 0..5, got {list(k.legs)}")
+    if len(k.legs) < 3:
+        raise ConfigError(f"controller.legs: at least three legs are needed (necessary condition 1), got {list(k.legs)}")
     geometry = table_de_stewart(
-        base_radius=r["base_radius"],
-        base_half_angle_deg=r["base_half_angle_deg"],
-        platform_radius=r["platform_radius"],
-        platform_half_angle_deg=r["platform_half_angle_deg"],
-        stroke_min=r["stroke_min"],
-        stroke_max=r["stroke_max"],
-        leg_radius=r["leg_radius"],
+        base_radius=r.base_radius,
+        base_half_angle_deg=r.base_half_angle_deg,
+        platform_radius=r.platform_radius,
+        platform_half_angle_deg=r.platform_half_angle_deg,
+        stroke_min=r.stroke_min,
+        stroke_max=r.stroke_max,
+        leg_radius=r.leg_radius,
     )
-    c = raw["camera"]
+    try:
+        X_WC = look_at(c.position, c.target)
+    except Exception as exc:  # noqa: BLE001 - e.g. the target at the optical centre
+        raise ConfigError(f"camera.position/camera.target: {exc}") from None
     camera = CameraModel(
-        width=int(c["width"]),
-        height=int(c["height"]),
-        fx=float(c["fx"]),
-        fy=float(c["fy"]),
-        cx=float(c.get("cx", (c["width"] - 1) / 2.0)),
-        cy=float(c.get("cy", (c["height"] - 1) / 2.0)),
-        X_WC=look_at(c["position"], c["target"]),
-        model_occlusions=bool(c["model_occlusions"]),
-        min_visible_fraction=float(c["min_visible_fraction"]),
+        width=c.width, height=c.height, fx=c.fx, fy=c.fy,
+        cx=(c.width - 1) / 2.0 if c.cx is None else c.cx,
+        cy=(c.height - 1) / 2.0 if c.cy is None else c.cy,
+        X_WC=X_WC, model_occlusions=c.model_occlusions, min_visible_fraction=c.min_visible_fraction,
     )
     try:
         home = geometry.home_pose()
@@ -159,20 +339,63 @@ def _build(raw: dict[str, dict[str, Any]], source: str) -> Config:
             f"camera: sees only {int(seen.sum())} of the six legs at the home pose "
             "(check camera.position, camera.target and the intrinsics)"
         )
-    return Config(raw, geometry, camera, source)
+    return Config(settings, geometry, camera, source)
 
 
-def load_config(path: str | Path | None = None) -> Config:
-    """The configuration from `path` (TOML) over the defaults, or the defaults alone."""
+def merge_and_validate(user: dict[str, Any], source: str = "defaults", overrides=None) -> Config:
+    """The defaults with the tables of `user`, then `overrides` (`section.key=value`), validated."""
+    settings = _apply(Settings(), user)
+    settings = _apply(settings, _overrides_as_tables(overrides))
+    return build_config(settings, source)
+
+
+def load_config(path: str | Path | None = None, overrides=None) -> Config:
+    """The configuration from `path` (TOML) over the defaults, or the defaults alone, then `overrides`."""
     if path is None:
-        return merge_and_validate({})
+        return merge_and_validate({}, overrides=overrides)
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f"cannot read configuration {path}: {exc.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start}); save it as UTF-8") from None
     try:
         user = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-    return merge_and_validate(user, str(path))
+    return merge_and_validate(user, str(path), overrides)
+
+
+# --- the configuration template ---------------------------------------------------------------------------
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def config_template(settings: Settings | None = None) -> str:
+    """The configuration file with every key, its value and its help as a comment (`legvision info --print-config`)."""
+    settings = settings or Settings()
+    lines = ["# legvision configuration: copy this file, edit it, pass it with --config FILE;",
+             "# or change one value on the command line: --set section.key=value.",
+             "# Lengths in metres, angles in degrees, times in seconds, rates in hertz."]
+    for name in _section_fields(Settings):
+        table = getattr(settings, name)
+        lines += ["", f"[{name}]", *(f"# {line.strip()}" for line in (type(table).__doc__ or "").strip().splitlines())]
+        for f in dataclasses.fields(table):
+            value = getattr(table, f.name)
+            text = f"{f.name} = {_toml_value(value)}" if value is not None else f"# {f.name} = (unset)"
+            lines.append(f"{text:<40} # {f.metadata['help']}")
+    return "\n".join(lines) + "\n"
+
+
+DEFAULT_CONFIG_TEXT = config_template()

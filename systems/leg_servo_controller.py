@@ -11,9 +11,9 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from legvision.models.errors import ConfigError, KinematicsError
+from legvision.models.gain import GainSchedule
 from legvision.models.hexapod import HexapodGeometry
 from legvision.models.vision_kinematics import (
-    adaptive_gain,
     interaction_matrices_M,
     interaction_matrices_N,
     inverse_differential_kinematics,
@@ -27,22 +27,6 @@ from legvision.models.vision_kinematics import (
 STATUS_OK = 0.0
 STATUS_TOO_FEW_LEGS = 1.0  # fewer than three valid servoed legs: safe stop
 STATUS_SINGULAR = 2.0  # N^T rank-deficient: safe stop
-
-
-@dataclass(frozen=True)
-class GainSchedule:
-    """Constant lambda of eq. (28), or ViSP's adaptive lambda(||E||_inf) (models.vision_kinematics.adaptive_gain)."""
-
-    gain: float = 1.0
-    adaptive: bool = False
-    gain_zero: float = 4.0
-    gain_inf: float = 1.0
-    slope_zero: float = 30.0
-
-    def __call__(self, error_norm: float) -> float:
-        if not self.adaptive:
-            return self.gain
-        return float(adaptive_gain(error_norm, self.gain_zero, self.gain_inf, self.slope_zero))
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = ["models", "systems", "diagrams", "analysis", "cli"]
+LOOKUPS = ("cfg.raw[", ".raw[\"", ".section(")
 TOP_LEVEL = set(LAYERS)
 
 
@@ -49,3 +50,11 @@ def test_the_checker_sees_an_upward_import(tmp_path):
     planted = tmp_path / "m.py"
     planted.write_text("from legvision.analysis.stability import default_box\nimport legvision.cli.main\n")
     assert [m for _, m in _imports(planted)] == ["legvision.analysis.stability", "legvision.cli.main"]
+
+
+def test_configuration_is_read_through_the_schema():
+    """No string lookups of configuration tables outside models/config.py."""
+    offenders = [f"{p.relative_to(ROOT)}:{n}" for layer in LAYERS + ["tests", "examples"] for p in (ROOT / layer).rglob("*.py")
+                 if p not in (ROOT / "models" / "config.py", Path(__file__).resolve())
+                 for n, line in enumerate(p.read_text().splitlines(), 1) if any(s in line for s in LOOKUPS)]
+    assert not offenders, offenders

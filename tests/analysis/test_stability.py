@@ -137,7 +137,7 @@ def test_kinematic_loop_converges_to_the_goal(cfg):
 def test_drake_loop_slow_rates_match_the_sampled_kinematic_prediction(cfg):
     """Perfect calibration: the six slow rates of the Drake loop are ln(1 - lambda T)/T, not -lambda."""
     d = lin.drake_loop_linearization(cfg, settle_periods=2, window_periods=3)
-    gain, T = float(cfg.raw["controller"]["gain"]), d.period
+    gain, T = float(cfg.controller.gain), d.period
     ideal = np.log(1 - gain * T) / T
     assert d.rates.shape == (6,) and np.abs(d.rates.imag).max() < 1e-3
     np.testing.assert_allclose(d.rates.real, ideal, rtol=2e-3)  # measured: 1.1e-4

@@ -15,7 +15,7 @@ def cfg():
 
 @pytest.fixture(scope="module")
 def default_run(cfg):
-    return simulate_closed_loop(cfg, duration=2.0)
+    return simulate_closed_loop(cfg.with_overrides(["scenario.duration=2.0"]))
 
 
 def test_noise_free_run_decays_at_minus_two_lambda_and_decouples(default_run):
@@ -59,10 +59,12 @@ def test_summary_has_the_issue_keys(default_run):
 
 
 def test_sensorless_three_legs_and_noisy_variants_converge(cfg):
-    r = simulate_closed_loop(cfg, duration=1.5, legs=[0, 2, 4], use_joint_sensors=False, noise_deg=0.01, seed=5)
+    variant = cfg.with_overrides(["controller.legs=[0, 2, 4]", "controller.use_joint_sensors=false",
+                                  "noise.amplitude_deg=0.01", "noise.seed=5"])
+    r = simulate_closed_loop(variant.with_overrides(["scenario.duration=1.5"]))
     assert np.all(r.leg_error_sq[:, [1, 3, 5]] == 0)
     assert r.E_sq[-1] < 0.2 * r.E_sq[0]
-    again = simulate_closed_loop(cfg, duration=0.2, legs=[0, 2, 4], use_joint_sensors=False, noise_deg=0.01, seed=5)
+    again = simulate_closed_loop(variant.with_overrides(["scenario.duration=0.2"]))
     np.testing.assert_array_equal(again.signals["leg_edges"], r.signals["leg_edges"][: len(again.times)])
 
 
@@ -82,19 +84,19 @@ def test_bad_scenarios_raise_a_clear_error(cfg):
     with pytest.raises(KinematicsError, match="outside the workspace"):
         check_scenario(cfg, start, start @ type(start)(np.eye(3), [0, 0, 0.3]), range(6), p_CA)
     with pytest.raises(ConfigError, match="at least three"):
-        simulate_closed_loop(cfg, duration=0.1, legs=[0, 1])
+        simulate_closed_loop(cfg.with_overrides(["controller.legs=[0, 1]"]))
     # All legs parallel (B_i right above A_i) at the goal: translation along them is invisible to N^T.
     parallel = merge_and_validate({"robot": {"platform_radius": 0.27, "platform_half_angle_deg": 55.75},
                                    "scenario": {"goal_rotation_deg": [0.0, 0.0, 0.0]}})
     with pytest.raises(KinematicsError, match="singular goal"):
-        simulate_closed_loop(parallel, duration=0.1)
+        simulate_closed_loop(parallel.with_overrides(["scenario.duration=0.1"]))
 
 
 def test_rendered_camera_feeds_the_same_loop(cfg):
-    """--camera rendered: the VTK camera + edge tracker (issue 7) in place of LegCamera, 0.2 s (3 frames)."""
+    """--camera rendered: the VTK camera + edge tracker in place of LegCamera, 0.2 s (3 frames)."""
     pytest.importorskip("legvision.diagrams.rendered_camera")
-    r = simulate_closed_loop(cfg, duration=0.2, camera="rendered")
-    assert r.summary["camera_rate_hz"] == cfg.raw["camera"]["rendered_rate_hz"]
+    r = simulate_closed_loop(cfg.with_overrides(["scenario.duration=0.2"]), camera="rendered")
+    assert r.summary["camera_rate_hz"] == cfg.camera_settings.rendered_rate_hz
     assert r.summary["min_valid_legs"] >= 3 and r.summary["safe_stop_samples"] == 0
     assert r.E_sq[-1] < r.E_sq[0]
 
@@ -102,8 +104,8 @@ def test_rendered_camera_feeds_the_same_loop(cfg):
 def test_sampled_decay_rate_matches_the_discrete_time_prediction():
     """The command is held for T = 1/rate: e_(k+1) = (1 - lambda T) e_k, so log E^T E falls by
     2 ln(1 - lambda T) per sample; at 10 Hz and lambda = 1 that is -2.107/s instead of -2."""
-    cfg10 = merge_and_validate({"camera": {"rate_hz": 10.0}})
-    r = simulate_closed_loop(cfg10, duration=3.0)
+    cfg10 = merge_and_validate({"camera": {"rate_hz": 10.0}, "scenario": {"duration": 3.0}})
+    r = simulate_closed_loop(cfg10)
     T = 0.1
     late = r.times >= 1.5  # near the goal, where eq. (29) is linear in the twist
     slope = np.polyfit(r.times[late], np.log(r.E_sq[late]), 1)[0]

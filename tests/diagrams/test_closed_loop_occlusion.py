@@ -11,7 +11,7 @@ pytest.importorskip("pydrake")
 from legvision.diagrams.closed_loop import build_closed_loop, run_and_log, scenario_poses, simulate_closed_loop  # noqa: E402
 from legvision.models.config import merge_and_validate  # noqa: E402
 from legvision.models.vision_kinematics import inverse_differential_kinematics, leg_velocity_command  # noqa: E402
-from legvision.systems.leg_servo_controller import STATUS_OK, STATUS_TOO_FEW_LEGS, GainSchedule  # noqa: E402
+from legvision.systems.leg_servo_controller import STATUS_OK, STATUS_TOO_FEW_LEGS  # noqa: E402
 
 OCCLUDING_VIEW = {"camera": {"model_occlusions": True, "position": [0.342, 0.940, 0.45]}}
 HIDDEN_LEG = 1
@@ -24,7 +24,7 @@ def cfg():
 
 @pytest.fixture(scope="module")
 def run(cfg):
-    return simulate_closed_loop(cfg, duration=6.0)
+    return simulate_closed_loop(cfg.with_overrides(["scenario.duration=6.0"]))
 
 
 def test_leg_is_hidden_mid_run_and_dropped_from_the_error(run):
@@ -76,7 +76,7 @@ def test_too_few_legs_left_stops_the_servo_with_zero_command(cfg):
     """Servo on legs 1, 3, 5 only: when leg 1 hides, two are left, the command drops to zero and the platform halts."""
     start, goal = scenario_poses(cfg)
     p_CA = cfg.camera.X_CW.apply(cfg.geometry.p_WA)
-    loop = build_closed_loop(cfg, goal, p_CA, GainSchedule(1.0), (1, 3, 5), True, 0.0, 0)
+    loop = build_closed_loop(cfg.with_overrides(["controller.legs=[1, 3, 5]"]), goal, p_CA)
     r = run_and_log(loop, start, 2.0)
     status, command = r.signals["servo_status"], r.signals["leg_velocity_command"]
     hidden = r.signals["leg_visibility"][:, HIDDEN_LEG] < 0.5

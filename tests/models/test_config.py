@@ -3,6 +3,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 from legvision.models.config import DEFAULT_CONFIG_TEXT, load_config, merge_and_validate
@@ -13,7 +14,7 @@ def test_defaults_round_trip(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(DEFAULT_CONFIG_TEXT)
     cfg = load_config(path)
-    assert cfg.raw == load_config().raw
+    assert cfg.settings == load_config().settings
     assert cfg.geometry.leg_radius == 0.02
 
 
@@ -74,3 +75,49 @@ def test_cli_bad_config_gives_one_line_and_exit_2(tmp_path, text, message):
 def test_cli_missing_config_file(tmp_path):
     r = run_cli("info", "--config", str(tmp_path / "nope.toml"))
     assert r.returncode == 2 and "cannot read configuration" in r.stderr
+
+
+def test_print_config_is_the_schema_and_reads_back(tmp_path):
+    """The template printed by `info --print-config` holds every field with a comment and reads back to the defaults."""
+    from legvision.models.config import Settings, config_template
+
+    text = config_template()
+    path = tmp_path / "template.toml"
+    path.write_text(text)
+    assert load_config(path).settings == Settings()
+    assert "gain = 1.0" in text and "# lambda of eq. (28)" in text
+
+
+def test_overrides_change_one_field_and_are_checked():
+    cfg = load_config(None, ["controller.gain=2", "camera.position=[1.2, 0.1, 0.4]", "controller.legs=[0, 2, 4]"])
+    assert cfg.controller.gain == 2.0 and isinstance(cfg.controller.gain, float)
+    assert cfg.camera_settings.position == (1.2, 0.1, 0.4)
+    np.testing.assert_allclose(cfg.camera.X_WC.p, [1.2, 0.1, 0.4])
+    assert cfg.controller.legs == (0, 2, 4)
+    assert cfg.with_overrides([("noise", "seed", 7)]).seed == 7 and cfg.seed == 0
+    for bad, message in [("controller.bogus=1", "unknown key controller.bogus"),
+                         ("controller.gain=abc", "controller.gain: expected a number, got 'abc'"),
+                         ("controller.gain", "expected SECTION.KEY=VALUE"),
+                         ("gain=2", "expected SECTION.KEY=VALUE"),
+                         ("noise.amplitude_deg=-1", "noise.amplitude_deg: must be non-negative"),
+                         ("camera.min_visible_fraction=1.5", "camera.min_visible_fraction: must be at most 1.0")]:
+        with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
+            load_config(None, [bad])
+
+
+def test_cli_set_reaches_the_run_and_bad_keys_exit_2(tmp_path):
+    r = run_cli("simulate", "--set", "controller.gain=2", "--duration", "0.2", "--no-html", "--json", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    import json
+
+    assert json.loads((tmp_path / "summary.json").read_text())["gain"] == 2.0
+    for bad, key in (("controller.bogus=1", "controller.bogus"), ("controller.gain=abc", "controller.gain")):
+        r = run_cli("simulate", "--set", bad, "--out", str(tmp_path / "x"))
+        assert r.returncode == 2 and key in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_latin1_configuration_gives_one_line(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes("# caméra\n[noise]\nseed = 1\n".encode("latin-1"))
+    r = run_cli("info", "--config", str(path))
+    assert r.returncode == 2 and "not a UTF-8 text file" in r.stderr and len(r.stderr.strip().splitlines()) == 1

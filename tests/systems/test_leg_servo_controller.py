@@ -2,13 +2,13 @@ import numpy as np
 import pytest
 
 from legvision.models.errors import ConfigError
+from legvision.models.gain import GainSchedule
 from legvision.models.hexapod import inverse_kinematics
 from legvision.models.vision_kinematics import adaptive_gain, platform_twist_from_camera_twist
 from legvision.systems.desired_leg_directions import desired_leg_directions
 from legvision.systems.leg_servo_controller import (
     STATUS_OK,
     STATUS_TOO_FEW_LEGS,
-    GainSchedule,
     LegServoController,
     check_leg_selection,
 )
