@@ -41,6 +41,8 @@ CONTROLLER_LATENCY_S = 1e-3
 # E^T E samples below this are at the floating-point floor and left out of the decay fit.
 FIT_FLOOR = 1e-24
 CAMERAS = ("geometric", "rendered")
+# The tail of a run for the tail_* keys of summary.json: its last 30 % (t >= 7 s of the 10 s default).
+TAIL_FRACTION = 0.3
 
 
 @dataclass
@@ -305,6 +307,18 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     return result
 
 
+def tail_errors(times: np.ndarray, poses, goal: Pose, fraction: float = TAIL_FRACTION) -> dict:
+    """Mean and max platform position (mm) and orientation (deg) error over the samples with t >= (1 - fraction) t_end."""
+    keep = np.asarray(times) >= times[-1] * (1.0 - fraction) - 1e-9
+    tail = [X for X, k in zip(poses, keep) if k]
+    position = 1e3 * np.array([np.linalg.norm(X.p - goal.p) for X in tail])
+    orientation = np.rad2deg([rotation_angle_between(X.R, goal.R) for X in tail])
+    return {"tail_start_s": float(np.asarray(times)[keep][0]),
+            "tail_mean_position_error_mm": float(position.mean()), "tail_max_position_error_mm": float(position.max()),
+            "tail_mean_orientation_error_deg": float(orientation.mean()),
+            "tail_max_orientation_error_deg": float(orientation.max())}
+
+
 def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
     """The summary.json (docs/simulate.md): final errors, decay rate, run parameters, constraint and stroke checks."""
     g = cfg.geometry
@@ -318,6 +332,7 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
         "final_position_error_mm": float(1e3 * np.linalg.norm(final.p - goal.p)),
         "final_orientation_error_deg": float(np.rad2deg(rotation_angle_between(final.R, goal.R))),
         "final_error_norm_sq": float(result.E_sq[-1]),
+        **tail_errors(result.times, result.platform_poses, goal),
         "fitted_decay_rate": slope,
         "fitted_decay_rate_before_floor": transient_log_slope(result.times, result.E_sq),
         "expected_decay_rate": expected,

@@ -3,9 +3,11 @@ import numpy as np
 import pytest
 
 from legvision.diagrams.closed_loop import (check_scenario, fitted_log_slope, scenario_poses, simulate_closed_loop,
-                                  transient_log_slope)
+                                            tail_errors, transient_log_slope)
 from legvision.models.config import load_config, merge_and_validate
 from legvision.models.errors import ConfigError, KinematicsError
+from legvision.models.pose import Pose
+from legvision.models.so3 import rotation_from_rpy
 
 
 @pytest.fixture(scope="module")
@@ -52,10 +54,23 @@ def test_joint_velocities_are_smooth(default_run):
 def test_summary_has_the_issue_keys(default_run):
     keys = {"final_position_error_mm", "final_orientation_error_deg", "final_error_norm_sq", "fitted_decay_rate",
             "gain", "noise_deg", "duration_s", "wall_time_s", "real_time_factor", "constraint_violation_max_m",
-            "stroke_ok"}
+            "stroke_ok", "tail_mean_position_error_mm", "tail_mean_orientation_error_deg", "tail_max_position_error_mm",
+            "tail_max_orientation_error_deg"}
     assert keys <= set(default_run.summary)
     for name in ("leg_edges", "leg_edges_pixels", "leg_directions", "camera_twist", "constraint_violation"):
         assert len(default_run.signals[name]) == len(default_run.times)
+
+
+def test_tail_errors_average_only_the_last_thirty_percent():
+    # Sample k at t = k s (k = 0..10) sits k mm from the goal along x, turned k/10 deg about z: the tail is t >= 7 s.
+    goal = Pose(np.eye(3), np.array([0.1, 0.2, 0.3]))
+    times = np.arange(11.0)
+    poses = [Pose(rotation_from_rpy(np.deg2rad([0.0, 0.0, k / 10])), goal.p + [1e-3 * k, 0.0, 0.0]) for k in range(11)]
+    tail = tail_errors(times, poses, goal)
+    assert tail["tail_start_s"] == 7.0
+    assert tail["tail_mean_position_error_mm"] == pytest.approx(8.5) and tail["tail_max_position_error_mm"] == pytest.approx(10.0)
+    assert tail["tail_mean_orientation_error_deg"] == pytest.approx(0.85)
+    assert tail["tail_max_orientation_error_deg"] == pytest.approx(1.0)
 
 
 def test_sensorless_three_legs_and_noisy_variants_converge(cfg):
