@@ -118,13 +118,15 @@ def test_ambiguity_search_finds_parallel_legs_of_a_degenerate_robot():
     assert best.direction_mismatch_rad < 1e-6 and best.distance_m > 0.01
 
 
-def test_ambiguity_search_on_the_delta_lab_robot_returns_consistent_pairs(cfg):
+def test_ambiguity_search_on_the_delta_lab_robot_finds_only_the_target(cfg):
+    """Six leg directions fix the pose of this robot in its workspace (docs/stability.md): the least squares comes
+    back to the target from some starts, and whatever else it stops at is no true ambiguity."""
     g = cfg.geometry
     best, best_any, solves, returned = sg.direction_ambiguity_search(g, default_box(g), np.random.default_rng(1), 1, 5)
-    assert solves == 5 and 0 <= returned <= 5
+    assert solves == 5 and returned >= 1  # a search that did not converge would never return to the target
+    assert best is None or best.direction_mismatch_rad > 1e-4  # no reachable pose with the same six directions
     for c in (best, best_any):
-        if c is not None:
-            assert c.direction_mismatch_rad == pytest.approx(sg.leg_direction_mismatch(g, c.X_first, c.X_second))
+        assert c is None or c.direction_mismatch_rad == pytest.approx(sg.leg_direction_mismatch(g, c.X_first, c.X_second))
 
 
 @pytest.mark.parametrize(

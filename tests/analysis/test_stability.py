@@ -10,7 +10,9 @@ from legvision.models.config import load_config
 from tests.cli.helpers import assert_one_line_error, run
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rotvec
-from legvision.models.vision_kinematics import leg_errors
+from legvision.models.so3 import skew
+from legvision.models.vision_kinematics import interaction_matrices_M, leg_errors
+from tests.analysis.test_stability_conditions_independent import _fd_inverse_jacobian as fd_inverse_jacobian
 
 
 @pytest.fixture(scope="module")
@@ -121,8 +123,26 @@ def test_robustness_radius_brackets_the_failure(cfg, sample):
     r, radii, curve = st.robustness_radius(true, true.u_C, true.q, u_d, dirs, tolerance=1e-4)
     assert 0 < r < radii[-1]
     assert curve[0] == pytest.approx(1.0)
-    worst = lambda rr: min(st.worst_margin_for_error(true, true.u_C, true.q, u_d, dirs, rr)[c] for c in ("35", "36"))  # noqa: E731
-    assert worst(r) > 0 > worst(r + 2e-4)
+
+    def worst_independent(radius):
+        """min over poses and direction sets of the (35) and (36) margins, built without analysis.stability:
+        D from finite differences of the leg lengths, N^T from eq. (27) and (29) leg by leg."""
+        worst = np.inf
+        for k in range(len(true.q)):
+            B_C = true.p_CA[k] + true.q[k][:, None] * true.u_C[k]
+            D = fd_inverse_jacobian(true.p_CA[k], B_C)
+            for d in dirs:
+                A_hat = true.p_CA[k] + radius * d
+                D_hat = fd_inverse_jacobian(A_hat, A_hat + true.q[k][:, None] * true.u_C[k])
+                N_T = np.vstack([-skew(u_d[k, i]) @ interaction_matrices_M(true.u_C[k, i], true.p_CA[k, i], true.q[k, i])
+                                 for i in range(6)])
+                N_T_hat = np.vstack([-skew(u_d[k, i]) @ interaction_matrices_M(true.u_C[k, i], A_hat[i], true.q[k, i])
+                                     for i in range(6)])
+                for P in (D_hat @ np.linalg.inv(D), np.linalg.pinv(N_T_hat) @ N_T):
+                    worst = min(worst, np.linalg.eigvalsh(0.5 * (P + P.T))[0])
+        return worst
+
+    assert worst_independent(r - 1e-3) > 0 > worst_independent(r + 1e-3)
 
 
 def test_kinematic_loop_converges_to_the_goal(cfg):

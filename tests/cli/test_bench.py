@@ -1,6 +1,8 @@
 """`legvision bench` runs and reports its numbers (no timing is asserted: speed belongs in the report)."""
 import json
 
+import pytest
+
 from legvision.cli.main import main
 
 
@@ -12,7 +14,11 @@ def test_bench_reports_real_time_factors_and_step_times(tmp_path, capsys):
     for key in ("closed_loop_real_time_factor", "bare_plant_real_time_factor", "camera_sample_ms",
                 "direction_estimate_ms", "servo_update_ms", "control_step_ms"):
         assert printed[key] > 0
-    assert printed["control_step_ms"] >= printed["servo_update_ms"]
+    # The real-time factor is the simulated time over the wall time inside AdvanceTo (two controller latencies
+    # beyond --duration), so the two printed figures must agree.
+    simulated = 0.2 + 2e-3
+    assert printed["closed_loop_real_time_factor"] == pytest.approx(simulated / printed["closed_loop_wall_time_s"], rel=1e-6)
+    assert printed["bare_plant_real_time_factor"] == pytest.approx(0.2 / printed["bare_plant_wall_time_s"], rel=1e-6)
 
 
 def test_bench_rejects_bad_values(capsys):
