@@ -71,7 +71,7 @@ def test_04_stability_map():
     held, reachable = (int(v) for v in re.search(r"hold at (\d+) of (\d+) reachable", out).groups())
     assert reachable == sum(r.count("+") + r.count("-") for r in rows) and held == sum(r.count("+") for r in rows)
     radius_mm = number_after(out, "direction sets):")
-    assert 0 < radius_mm < 150  # 150 mm errors break the conditions somewhere on the map
+    assert 75 < radius_mm < 300  # measured 149 mm on this slice (quick mode); a factor of two either way fails
     assert held < reachable
 
 
@@ -81,7 +81,7 @@ def test_05_rendered_camera(tmp_path):
     image = cv2.imread(str(tmp_path / "05_rendered_camera.png"))
     assert image is not None and image.shape == (768, 1024, 3)
     edge_errors = np.array(re.findall(r"edge errors ([0-9.]+), ([0-9.]+) deg", out), dtype=float)
-    assert len(edge_errors) >= 4 and edge_errors.max() < 0.2  # tracked lines within 0.2 deg of eq. (15-16)
+    assert len(edge_errors) >= 4 and edge_errors.max() < 0.04  # measured 0.016 deg at most (eq. 15-16); 2x margin
 
 
 def test_06_mechanism_2005():
@@ -89,4 +89,4 @@ def test_06_mechanism_2005():
     before = number_after(out, "std")
     after = number_after(out, "mm before ->")
     assert after < before / 5
-    assert number_after(out, "largest parameter error") < 10.0  # mm, against a-priori errors of 84 mm (q04)
+    assert number_after(out, "largest parameter error") < 8.0  # mm (measured 4.06, quick mode), a-priori errors of 84 mm

@@ -42,7 +42,7 @@ def test_cli_small_run_writes_summary_figure_and_frames(tmp_path, capsys):
     assert main(["image-noise", "--frames", "2", "--no-calibration", "--annotated", "1", "--out", str(out), "--seed", "3"]) == 0
     s = json.loads((out / "image_noise.json").read_text())
     assert s["frames"] == 2 and s["seed"] == 3
-    assert s["angle_error_deg_fully_visible"]["mean"] < 0.2
+    assert s["angle_error_deg_fully_visible"]["mean"] < 0.012  # measured 0.0056 deg on these two frames; 2x margin
     assert s["matching"]["matching_noise_deg_mean"] > 0
     assert (out / "image_noise.png").stat().st_size > 0
     assert len(list(out.glob("annotated_*.png"))) == 1

@@ -160,7 +160,9 @@ def test_noise_free_hexaglide_two_camera_locations():
 
 def test_noisy_i4_within_millimetres_and_displacement_gaps_improve():
     r = run_i4(np.deg2rad(0.0007), seed=0)
-    assert 0.3 < r["joint_centre_rms_mm"] < 3.0
-    assert r["max_parameter_error_mm"] < 10.0
+    # Measured 1.06 mm joint-centre RMS (the paper: about 1 mm) and 2.52 mm largest parameter error (README);
+    # the bounds leave 2x on the RMS and 20 % on the parameters.
+    assert 0.5 < r["joint_centre_rms_mm"] < 2.1
+    assert r["max_parameter_error_mm"] < 3.0
     assert abs(r["displacement_gap_mean_um_after"]) < abs(r["displacement_gap_mean_um_before"])
     assert r["displacement_gap_std_mm_after"] < r["displacement_gap_std_mm_before"]

@@ -56,7 +56,8 @@ def test_noisy_measurement_lowers_but_keeps_margins(cfg, sample):
     u_hat, visible = st.measured_directions(cfg.geometry, cfg.camera, R, p, np.deg2rad(0.1), np.random.default_rng(1))
     assert visible.all()
     angles = np.arccos(np.clip(np.sum(u_hat * true.u_C, axis=-1), -1, 1))
-    assert 0 < angles.max() < np.deg2rad(10.0)  # eq. (17) amplifies edge noise (nearly parallel edges)
+    # eq. (17) amplifies edge noise (edges nearly parallel, R/h ~ 1 deg apart): measured 3.48 deg at 0.1 deg; 2x margin
+    assert np.deg2rad(1.0) < angles.max() < np.deg2rad(7.0)
     m = st.condition_margins(true, u_hat, true.p_CA, true.q, goal_directions(cfg, true.u_C.shape))
     assert 0.5 < np.min(m["36"]) < 1.0 - 1e-6
 

@@ -67,7 +67,7 @@ def test_rendered_calibration_writes_the_geometric_outputs_and_frames(tmp_path, 
     p_CA = load_calibration(out / "calibration.json")["p_CA"]
     err_mm = 1e3 * np.linalg.norm(p_CA - problem.p_CA_true, axis=1)
     assert np.allclose(err_mm, s["point_error_mm"])
-    assert err_mm.max() < 3.0  # "within a few millimetres" (measured 0.73 mm)
+    assert err_mm.max() < 1.5  # measured 0.73 mm (docs/image_loop.md); 2x margin
     rep = json.loads((out / "reps" / "rep_000000.json").read_text())
     assert np.array(rep["tracked"]).sum(0).tolist() == s["configurations_tracked_per_leg"]
     assert min(s["configurations_tracked_per_leg"]) >= 32

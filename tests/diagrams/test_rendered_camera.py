@@ -57,8 +57,10 @@ def test_fully_visible_legs_within_a_fifth_of_a_degree(cfg, scene):
                 errors.append(angle_deg(res.edges[i], obs.edges[i]))
     errors = np.concatenate(errors)
     assert len(errors) >= 8
-    assert errors.mean() < 0.2 and errors.mean() < 0.05  # measured ~0.01 deg
-    assert errors.max() < 0.2
+    # README: edges within 0.012 deg (mean) of the exact projection; measured here 0.011 mean, 0.091 max.
+    # Margin 2x: a regression by a factor of two fails.
+    assert errors.mean() < 0.024
+    assert errors.max() < 0.18
 
 
 def occluder_over_leg(cfg, i, along, length, scene_length):
