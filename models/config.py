@@ -52,8 +52,12 @@ class RobotConfig:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """The leg camera: pinhole intrinsics, its pose (look-at in the base frame), rates and the occlusion model."""
+    """A leg camera: pinhole intrinsics, its pose (look-at in the base frame, or an explicit rotation), rates,
+    phase, kind and the occlusion model. Several cameras: one [[camera]] table each; the first is the
+    reference camera C0 in which the servo works (docs/multi_camera.md)."""
 
+    name: str = _field("", "unique name (default: camera0, camera1, ...)")
+    kind: Literal["geometric", "rendered"] = _field("geometric", "geometric: exact edges + noise model; rendered: VTK images + edge tracker")
     width: int = _field(1024, "pixels", positive=True)
     height: int = _field(768, "pixels", positive=True)
     fx: float = _field(1024.0, "focal length in pixels (4.8 mm lens of the experiment)", positive=True)
@@ -62,8 +66,15 @@ class CameraConfig:
     cy: float | None = _field(None, "principal point, pixels (default: the image centre)")
     position: tuple[float, float, float] = _field((1.0, 0.0, 0.35), "optical centre in the base frame, m", length=3)
     target: tuple[float, float, float] = _field((0.0, 0.0, 0.2), "point the optical axis passes through, m", length=3)
+    rotation: tuple[float, ...] | None = _field(None, "R_WC row by row (9 numbers, columns: camera x right, y down, z "
+                                                "forward in the base frame); replaces target", length=9)
     rate_hz: float = _field(50.0, "geometric camera sampling rate, Hz", positive=True)
     rendered_rate_hz: float = _field(15.0, "rendered camera frame rate (the experiment's camera), Hz", positive=True)
+    phase_s: float = _field(0.0, "delay of this camera's samples after k / rate, s (less than one period)", minimum=0.0)
+    max_sample_age_s: float | None = _field(None, "several cameras: a sample older than this makes the camera's legs "
+                                            "invalid, s (default: 1.5 periods)", positive=True)
+    dark_after_s: float | None = _field(None, "fault injection: the camera sees no leg from this time on, s", minimum=0.0)
+    frozen_after_s: float | None = _field(None, "fault injection: the camera stops sampling from this time on, s", minimum=0.0)
     model_occlusions: bool = _field(False, "geometric camera: flag legs hidden by other legs or the discs (docs/occlusion.md)")
     min_visible_fraction: float = _field(0.5, "with model_occlusions: share of each edge that must stay visible, in (0, 1]",
                                          positive=True, maximum=1.0)
@@ -121,7 +132,7 @@ class Settings:
     """The whole configuration file, one field per TOML table."""
 
     robot: RobotConfig = field(default_factory=RobotConfig)
-    camera: CameraConfig = field(default_factory=CameraConfig)
+    camera: tuple[CameraConfig, ...] = field(default_factory=lambda: (CameraConfig(),))  # one or more [[camera]] tables
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
@@ -187,26 +198,61 @@ def _section_fields(cls) -> dict[str, dataclasses.Field]:
     return {f.name: f for f in dataclasses.fields(cls)}
 
 
+def _apply_table(current, section: str, table: dict[str, Any]):
+    """`current` (a section dataclass) with the keys of `table` checked and applied."""
+    fields = _section_fields(type(current))
+    hints = typing.get_type_hints(type(current))
+    values = {}
+    for key, value in table.items():
+        full = f"{section}.{key}"
+        if key not in fields:
+            raise ConfigError(f"unknown key {full} (known: {', '.join(fields)})")
+        values[key] = _check_value(full, value, hints[key], fields[key].metadata)
+        _check_range(full, values[key], fields[key].metadata)
+    return dataclasses.replace(current, **values)
+
+
+def _apply_cameras(current: tuple[CameraConfig, ...], value: Any) -> tuple[CameraConfig, ...]:
+    """[[camera]] (a list of tables) replaces the cameras; [camera] or --set camera.KEY changes camera 0,
+    --set camera.K.KEY camera K."""
+    if isinstance(value, list):
+        if not value:
+            raise ConfigError("camera: at least one camera is needed, got an empty list")
+        if not all(isinstance(t, dict) for t in value):
+            raise ConfigError("camera: expected [[camera]] tables")
+        return tuple(_apply_table(CameraConfig(), f"camera[{k}]" if len(value) > 1 else "camera", t)
+                     for k, t in enumerate(value))
+    if not isinstance(value, dict):
+        raise ConfigError("camera: expected a table")
+    cameras = list(current)
+    per_camera: dict[int, dict[str, Any]] = {}
+    for key, v in value.items():
+        index, dot, name = key.partition(".")
+        if dot and index.isdigit():
+            if int(index) >= len(cameras):
+                raise ConfigError(f"camera.{key}: there are {len(cameras)} camera(s), numbered from 0")
+            per_camera.setdefault(int(index), {})[name] = v
+        else:
+            per_camera.setdefault(0, {})[key] = v
+    for k, table in per_camera.items():
+        cameras[k] = _apply_table(cameras[k], "camera" if len(cameras) == 1 else f"camera[{k}]", table)
+    return tuple(cameras)
+
+
 def _apply(settings: Settings, user: dict[str, Any]) -> Settings:
     """`settings` with the tables of `user` applied (unknown sections and keys refused)."""
     sections = _section_fields(Settings)
-    hints = {name: typing.get_type_hints(f.default_factory) for name, f in sections.items()}
     replaced = {}
     for section, table in user.items():
         if section not in sections:
             raise ConfigError(f"unknown section [{section}] (known: {', '.join(sections)})")
+        current = replaced.get(section, getattr(settings, section))
+        if section == "camera":
+            replaced[section] = _apply_cameras(current, table)
+            continue
         if not isinstance(table, dict):
             raise ConfigError(f"{section}: expected a table")
-        current = replaced.get(section, getattr(settings, section))
-        fields = _section_fields(type(current))
-        values = {}
-        for key, value in table.items():
-            full = f"{section}.{key}"
-            if key not in fields:
-                raise ConfigError(f"unknown key {full} (known: {', '.join(fields)})")
-            values[key] = _check_value(full, value, hints[section][key], fields[key].metadata)
-            _check_range(full, values[key], fields[key].metadata)
-        replaced[section] = dataclasses.replace(current, **values)
+        replaced[section] = _apply_table(current, section, table)
     return dataclasses.replace(settings, **replaced)
 
 
@@ -240,8 +286,19 @@ class Config:
 
     settings: Settings
     geometry: HexapodGeometry
-    camera: CameraModel
+    camera: CameraModel  # camera 0, the reference camera C0
     source: str
+    camera_models: tuple = ()  # every camera's CameraModel, camera 0 first
+
+    @property
+    def cameras(self) -> tuple[CameraConfig, ...]:
+        """The [[camera]] tables, camera 0 first."""
+        return self.settings.camera
+
+    @property
+    def camera_names(self) -> tuple[str, ...]:
+        """Each camera's name (camera0, camera1, ... where unset)."""
+        return camera_names(self.settings.camera)
 
     @property
     def robot(self) -> RobotConfig:
@@ -249,7 +306,8 @@ class Config:
 
     @property
     def camera_settings(self) -> CameraConfig:
-        return self.settings.camera
+        """The table of camera 0."""
+        return self.settings.camera[0]
 
     @property
     def noise(self) -> NoiseConfig:
@@ -296,14 +354,67 @@ class Config:
         return to_tables(self.settings)
 
 
-def to_tables(settings: Settings) -> dict[str, dict[str, Any]]:
-    return {name: {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(getattr(settings, name)).items()}
-            for name in _section_fields(Settings)}
+def _plain(table) -> dict[str, Any]:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(table).items()}
+
+
+def to_tables(settings: Settings) -> dict[str, Any]:
+    """Nested plain tables; "camera" is a list of tables (one per camera)."""
+    return {name: [_plain(c) for c in value] if isinstance(value, tuple) else _plain(value)
+            for name in _section_fields(Settings) for value in [getattr(settings, name)]}
+
+
+# An explicit camera rotation must be orthonormal with determinant +1 to this tolerance.
+ROTATION_TOL = 1e-6
+
+
+def camera_pose(c: CameraConfig, label: str) -> Pose:
+    """X_WC of one camera table: position with target (look-at) or with an explicit rotation."""
+    if c.rotation is None:
+        try:
+            return look_at(c.position, c.target)
+        except Exception as exc:  # noqa: BLE001 - e.g. the target at the optical centre
+            raise ConfigError(f"{label}.position/{label}.target: {exc}") from None
+    R = np.asarray(c.rotation, dtype=float).reshape(3, 3)
+    worst = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    if worst > ROTATION_TOL or np.linalg.det(R) < 0:
+        raise ConfigError(f"{label}.rotation: not a rotation (R^T R differs from I by {worst:.2g}, "
+                          f"det {np.linalg.det(R):.3g}); give an orthonormal matrix with determinant +1, row by row")
+    return Pose(R, np.asarray(c.position, dtype=float))
+
+
+def camera_model(c: CameraConfig, label: str = "camera") -> CameraModel:
+    """The CameraModel of one camera table."""
+    return CameraModel(
+        width=c.width, height=c.height, fx=c.fx, fy=c.fy,
+        cx=(c.width - 1) / 2.0 if c.cx is None else c.cx,
+        cy=(c.height - 1) / 2.0 if c.cy is None else c.cy,
+        X_WC=camera_pose(c, label), model_occlusions=c.model_occlusions, min_visible_fraction=c.min_visible_fraction,
+    )
+
+
+def camera_names(cameras: tuple[CameraConfig, ...]) -> tuple[str, ...]:
+    return tuple(c.name or f"camera{k}" for k, c in enumerate(cameras))
+
+
+def _check_cameras(cameras: tuple[CameraConfig, ...]) -> None:
+    """Unique names; each phase less than one period."""
+    names = camera_names(cameras)
+    for name in names:
+        if names.count(name) > 1:
+            raise ConfigError(f"camera: two cameras are named {name!r}; camera names must be unique")
+    for name, c in zip(names, cameras):
+        rate = c.rendered_rate_hz if c.kind == "rendered" else c.rate_hz
+        if c.phase_s >= 1.0 / rate:
+            raise ConfigError(f"camera {name}: phase_s ({c.phase_s} s) must be less than one period ({1.0 / rate:.4g} s)")
 
 
 def build_config(settings: Settings, source: str = "defaults") -> Config:
     """Cross-field checks and the models: geometry, camera; the camera must see three legs at home."""
-    r, c, k = settings.robot, settings.camera, settings.controller
+    r, k = settings.robot, settings.controller
+    if len(settings.camera) < 1:
+        raise ConfigError("camera: at least one camera is needed")
+    _check_cameras(settings.camera)
     if r.stroke_min >= r.stroke_max:
         raise ConfigError(f"robot.stroke_min ({r.stroke_min}) must be smaller than robot.stroke_max ({r.stroke_max})")
     if len(set(k.legs)) != len(k.legs) or any(not 0 <= i <= 5 for i in k.legs):
@@ -319,27 +430,19 @@ def build_config(settings: Settings, source: str = "defaults") -> Config:
         stroke_max=r.stroke_max,
         leg_radius=r.leg_radius,
     )
-    try:
-        X_WC = look_at(c.position, c.target)
-    except Exception as exc:  # noqa: BLE001 - e.g. the target at the optical centre
-        raise ConfigError(f"camera.position/camera.target: {exc}") from None
-    camera = CameraModel(
-        width=c.width, height=c.height, fx=c.fx, fy=c.fy,
-        cx=(c.width - 1) / 2.0 if c.cx is None else c.cx,
-        cy=(c.height - 1) / 2.0 if c.cy is None else c.cy,
-        X_WC=X_WC, model_occlusions=c.model_occlusions, min_visible_fraction=c.min_visible_fraction,
-    )
+    several = len(settings.camera) > 1
+    models = tuple(camera_model(c, f"camera[{i}]" if several else "camera") for i, c in enumerate(settings.camera))
     try:
         home = geometry.home_pose()
     except Exception as exc:  # noqa: BLE001 - reported as a config problem
         raise ConfigError(f"robot: {exc}") from None
-    seen = observe_legs(geometry, camera, home).visible
+    seen = np.any([observe_legs(geometry, m, home).visible for m in models], axis=0)
     if seen.sum() < 3:
         raise ConfigError(
-            f"camera: sees only {int(seen.sum())} of the six legs at the home pose "
-            "(check camera.position, camera.target and the intrinsics)"
+            f"camera: {'the cameras together see' if several else 'sees'} only {int(seen.sum())} of the six legs "
+            "at the home pose (check camera.position, camera.target and the intrinsics)"
         )
-    return Config(settings, geometry, camera, source)
+    return Config(settings, geometry, models[0], source, models)
 
 
 def merge_and_validate(user: dict[str, Any], source: str = "defaults", overrides=None) -> Config:
@@ -389,12 +492,14 @@ def config_template(settings: Settings | None = None) -> str:
              "# or change one value on the command line: --set section.key=value.",
              "# Lengths in metres, angles in degrees, times in seconds, rates in hertz."]
     for name in _section_fields(Settings):
-        table = getattr(settings, name)
-        lines += ["", f"[{name}]", *(f"# {line.strip()}" for line in (type(table).__doc__ or "").strip().splitlines())]
-        for f in dataclasses.fields(table):
-            value = getattr(table, f.name)
-            text = f"{f.name} = {_toml_value(value)}" if value is not None else f"# {f.name} = (unset)"
-            lines.append(f"{text:<40} # {f.metadata['help']}")
+        value = getattr(settings, name)
+        for table in value if isinstance(value, tuple) else (value,):
+            header = f"[[{name}]]" if isinstance(value, tuple) else f"[{name}]"
+            lines += ["", header, *(f"# {line.strip()}" for line in (type(table).__doc__ or "").strip().splitlines())]
+            for f in dataclasses.fields(table):
+                v = getattr(table, f.name)
+                text = f"{f.name} = {_toml_value(v)}" if v is not None and v != "" else f"# {f.name} = (unset)"
+                lines.append(f"{text:<40} # {f.metadata['help']}")
     return "\n".join(lines) + "\n"
 
 

@@ -121,3 +121,60 @@ def test_latin1_configuration_gives_one_line(tmp_path):
     path.write_bytes("# caméra\n[noise]\nseed = 1\n".encode("latin-1"))
     r = run_cli("info", "--config", str(path))
     assert r.returncode == 2 and "not a UTF-8 text file" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples" / "configs"
+
+
+def test_a_single_camera_table_is_a_list_of_one_and_camera_tables_a_list():
+    one = merge_and_validate({"camera": {"fx": 900.0}})
+    assert len(one.cameras) == 1 and one.camera_settings.fx == 900.0 and one.camera_names == ("camera0",)
+    assert one.camera_models == (one.camera,)
+    two = load_config(EXAMPLES / "two_cameras.toml")
+    assert two.camera_names == ("front", "side") and two.camera is two.camera_models[0]
+    np.testing.assert_allclose(two.camera.X_WC.R, load_config().camera.X_WC.R)  # the first is today's default
+    # ~90 deg apart around the robot: the optical axes' horizontal parts are orthogonal.
+    z0, z1 = (m.X_WC.R[:2, 2] for m in two.camera_models)
+    assert abs(z0 @ z1) < 1e-12
+    # --set camera.KEY changes camera 0, camera.K.KEY camera K; the template prints [[camera]] and reads back.
+    moved = two.with_overrides(["camera.1.fx=800", "camera.rate_hz=25"])
+    assert moved.cameras[1].fx == 800.0 and moved.cameras[0].rate_hz == 25.0 and moved.cameras[1].rate_hz == 50.0
+    from legvision.models.config import config_template
+
+    text = config_template(two.settings)
+    assert text.splitlines().count("[[camera]]") == 2
+    path = __import__("pathlib").Path(__import__("tempfile").mkdtemp()) / "two.toml"
+    path.write_text(text)
+    assert load_config(path).settings == two.settings
+
+
+def test_explicit_rotation_between_the_legs():
+    cfg = load_config(EXAMPLES / "between_legs.toml")
+    np.testing.assert_allclose(cfg.camera.X_WC.R, np.eye(3))
+    assert cfg.camera.X_WC.p[2] < 0
+
+
+@pytest.mark.parametrize(
+    "user, message",
+    [
+        ({"camera": []}, "at least one camera"),
+        ({"camera": [{"name": "a"}, {"name": "a", "position": [0.0, 1.0, 0.35]}]}, "two cameras are named 'a'"),
+        ({"camera": [{}, {"name": "camera0"}]}, "two cameras are named 'camera0'"),
+        ({"camera": {"rotation": [1, 0, 0, 0, 1, 0, 0, 0, 1.1], "position": [0, 0, -0.15]}}, "camera.rotation: not a rotation"),
+        ({"camera": {"rotation": [1, 0, 0, 0, 1, 0, 0, 0, -1], "position": [0, 0, -0.15]}}, "camera.rotation: not a rotation"),
+        ({"camera": [{}, {"fx": "x"}]}, "camera[1].fx: expected a number"),
+        ({"camera": [{}, {"phase_s": 0.03}]}, "phase_s (0.03 s) must be less than one period"),
+        ({"camera": {"2.fx": 3.0}}, "camera.2.fx: there are 1 camera(s)"),
+    ],
+)
+def test_bad_camera_lists_name_the_cause(user, message):
+    with pytest.raises(ConfigError) as exc:
+        merge_and_validate(user)
+    assert message in str(exc.value)
+
+
+def test_cli_duplicate_camera_names_give_one_line(tmp_path):
+    path = tmp_path / "dup.toml"
+    path.write_text('[[camera]]\nname = "a"\n[[camera]]\nname = "a"\nposition = [0.0, 1.0, 0.35]\n')
+    r = run_cli("info", "--config", str(path))
+    assert r.returncode == 2 and "two cameras are named 'a'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
