@@ -118,9 +118,11 @@ def time_control_step(cfg, steps: int) -> dict:
     poses = AbstractValue.Make([RigidTransform(), X.to_drake()])
     lengths = q.copy()
 
+    camera_state = camera_context.Clone().get_mutable_state()
+
     def sample():
-        camera.GetInputPort("body_poses").FixValue(camera_context, poses)  # invalidates the cached update
-        camera.EvalUniquePeriodicDiscreteUpdate(camera_context)
+        camera.GetInputPort("body_poses").FixValue(camera_context, poses)
+        camera.CalcForcedUnrestrictedUpdate(camera_context, camera_state)  # one sample, as the periodic event takes it
 
     def servo():
         lengths[0] += 1e-12

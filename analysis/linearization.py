@@ -24,7 +24,7 @@ from pydrake.systems.analysis import Simulator
 from scipy.optimize import linear_sum_assignment
 
 from legvision.analysis.stability import stacked_N_T
-from legvision.diagrams.closed_loop import build_closed_loop
+from legvision.diagrams.closed_loop import ClosedLoopDiagram, build_closed_loop, new_run_context
 from legvision.models.errors import ConfigError
 from legvision.models.camera import CameraModel
 from legvision.models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
@@ -177,15 +177,15 @@ class DrakeLinearization:
     wall_time_s: float
 
 
-def drake_loop_response(loop, goal: Pose, x: np.ndarray, times) -> np.ndarray:
+def drake_loop_response(loop: ClosedLoopDiagram, run_context, goal: Pose, x: np.ndarray, times) -> np.ndarray:
     """Chart coordinates (len(times), 6) of the platform of a built closed loop started at chart x.
 
-    loop: a diagrams.closed_loop.ClosedLoopDiagram. The state is set from inverse kinematics
-    (ActuatedHexapod.set_initial_pose: joints, zero velocities, actuator target = q), the
-    controller's held command is zero, and the camera samples at t = 0 (initialization).
+    run_context: a root context of loop.diagram with the run's parameters (new_run_context); it is
+    copied, not changed. The state is set from inverse kinematics (ActuatedHexapod.set_initial_pose:
+    joints, zero velocities, actuator target = q), the controller's held command is zero, and the
+    camera samples at t = 0 (initialization).
     """
-
-    context = loop.diagram.CreateDefaultContext()
+    context = run_context.Clone()
     loop.hexapod.set_initial_pose(context, pose_from_chart(goal, x))
     simulator = Simulator(loop.diagram, context)
     simulator.Initialize()
@@ -196,9 +196,14 @@ def drake_loop_response(loop, goal: Pose, x: np.ndarray, times) -> np.ndarray:
     return np.array(rows)
 
 
+def drake_linearization_loop(cfg) -> ClosedLoopDiagram:
+    """The closed loop `drake_loop_linearization` runs: cfg's, with the geometric camera and no noise."""
+    return build_closed_loop(cfg.with_overrides(["noise.amplitude_deg=0"]))
+
+
 def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose | None = None,
                              settle_periods: int = DRAKE_SETTLE_PERIODS, window_periods: int = DRAKE_WINDOW_PERIODS,
-                             step: float = DRAKE_STEP) -> DrakeLinearization:
+                             step: float = DRAKE_STEP, loop: ClosedLoopDiagram | None = None) -> DrakeLinearization:
     """Eigenvalues of the Drake closed loop's platform-pose error at the goal .
 
     The loop of diagrams/closed_loop.py (plant, actuation, geometric camera without noise,
@@ -209,22 +214,23 @@ def drake_loop_linearization(cfg, p_CA_hat: np.ndarray | None = None, goal: Pose
     error evolves by the slow modes only, so Phi^k = X_{m+k} X_m^-1 (k = window_periods); its
     eigenvalues z^k give rates ln(z^k)/(kT), to compare with ln(1 - lambda T)/T (ideal sampled loop)
     and -lambda (continuous loop). Differences cancel the common motion (sag under gravity).
+    loop: `drake_linearization_loop(cfg)`, built once for many calls (default: built here).
     """
-
-
     if settle_periods < 1 or window_periods < 1 or not (np.isfinite(step) and step > 0):
         raise ConfigError("settle_periods and window_periods must be >= 1 and step > 0")
     start = time.perf_counter()
-    g, cam = cfg.geometry, cfg.camera
     goal = cfg.goal_pose() if goal is None else goal
     p_CA = cfg.p_CA_true if p_CA_hat is None else np.asarray(p_CA_hat, dtype=float).reshape(6, 3)
-    loop = build_closed_loop(cfg.with_overrides(["noise.amplitude_deg=0"]), goal, p_CA)
+    noise_free = cfg.with_overrides(["noise.amplitude_deg=0"])
+    loop = drake_linearization_loop(cfg) if loop is None else loop
+    run_context = new_run_context(loop, noise_free, goal, p_CA)
     period = 1.0 / loop.rate_hz
     n = settle_periods + window_periods
     # Read half a plant step after each camera tick: no event lies there, so floating-point rounding
     # of the tick times cannot move a read across a plant step (the state is the one after that step).
     times = period * np.arange(n + 1) + 0.5 * cfg.simulation.time_step
-    X = np.stack([(drake_loop_response(loop, goal, step * e, times) - drake_loop_response(loop, goal, -step * e, times))
+    X = np.stack([(drake_loop_response(loop, run_context, goal, step * e, times)
+                   - drake_loop_response(loop, run_context, goal, -step * e, times))
                   / (2.0 * step) for e in np.eye(6)], axis=2)  # (n + 1, 6, 6): X[j] = dx(t_j)/dx(0)
 
     def rates_of(M, periods):

@@ -18,7 +18,7 @@ import numpy as np
 
 from legvision.analysis.calibration import extremal_configurations
 from legvision.analysis.campaign import run_campaign
-from legvision.diagrams.closed_loop import simulate_closed_loop
+from legvision.diagrams.closed_loop import build_closed_loop, simulate_closed_loop
 from legvision.diagrams.figures import error_history_figure, joint_velocity_figure, leg_error_figure, trajectory_figure
 from legvision.models.io import save_figure_atomic, write_json_atomic, write_text_atomic
 
@@ -106,7 +106,8 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
 
     _log(f"B: noise-free servo, {duration:g} s", progress)
     run_cfg = cfg.with_overrides([("scenario", "duration", duration), ("noise", "seed", seed)])
-    b_run = simulate_closed_loop(run_cfg.with_overrides(["noise.amplitude_deg=0"]))
+    loop = build_closed_loop(run_cfg)  # one diagram for every servo run of B and D: each sets its own context
+    b_run = simulate_closed_loop(run_cfg.with_overrides(["noise.amplitude_deg=0"]), loop=loop)
     save_figure_atomic(leg_error_figure(b_run), out / "fig7_leg_errors.png")
     save_figure_atomic(joint_velocity_figure(b_run), out / "fig8_joint_velocities.png")
     save_figure_atomic(trajectory_figure(b_run, cfg), out / "fig9_trajectories.png")
@@ -134,7 +135,8 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
         for label, p_CA in (("linear", campaigns[("linear", noise)]["first_p_CA"]),
                             ("refined", campaigns[("refined", noise)]["first_p_CA"]), ("true", None)):
             _log(f"D: servo at {noise:g} deg with the {label} cA_i", progress)
-            run = simulate_closed_loop(run_cfg.with_overrides([("noise", "amplitude_deg", noise)]), p_CA_estimate=p_CA)
+            run = simulate_closed_loop(run_cfg.with_overrides([("noise", "amplitude_deg", noise)]), p_CA_estimate=p_CA,
+                                       loop=loop)
             row[label] = dict(tail_position_errors(run), final_position_error_mm=run.summary["final_position_error_mm"])
             if label == "linear":
                 fig10_runs[noise] = run

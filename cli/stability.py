@@ -208,7 +208,8 @@ def _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, direction, radii, kinem
     settle = args.drake_settle_periods or lin.DRAKE_SETTLE_PERIODS
     window = args.drake_window_periods or lin.DRAKE_WINDOW_PERIODS
     sys.stderr.write(f"stability: linearizing the Drake closed loop at the goal ({settle} + {window} periods, 12 runs each) ...\n")
-    runs = {name: lin.drake_loop_linearization(cfg, p, settle_periods=settle, window_periods=window)
+    loop = lin.drake_linearization_loop(cfg)  # one diagram for every linearization below
+    runs = {name: lin.drake_loop_linearization(cfg, p, settle_periods=settle, window_periods=window, loop=loop)
             for name, p in (("perfect", None), ("estimate", p_CA_hat))}
     T = runs["perfect"].period
     ideal = float(np.log(1.0 - gain * T) / T) if gain * T < 1 else None
@@ -244,11 +245,12 @@ def _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, direction, radii, kinem
         },
     }
     if args.drake_rate_curve:
-        out["linearized_drake"]["rate_vs_calib_error"] = _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain)
+        out["linearized_drake"]["rate_vs_calib_error"] = _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain,
+                                                                          loop)
     return out
 
 
-def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain):
+def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain, loop):
     """Slowest rate of the Drake loop, of the kinematic sampled loop and the (34) bound at the goal, when
     every ^cA_i moves by r along direction set 0."""
     from legvision.analysis import stability as st
@@ -264,7 +266,8 @@ def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain):
     for k, r in enumerate(radii):
         sys.stderr.write(f"\rstability: Drake rate curve {k + 1}/{len(radii)}")
         p_hat = p_CA + r * direction
-        drake.append(float(lin.drake_loop_linearization(cfg, p_hat, settle_periods=settle, window_periods=window).rates[0].real))
+        drake.append(float(lin.drake_loop_linearization(cfg, p_hat, settle_periods=settle, window_periods=window,
+                                                                loop=loop).rates[0].real))
         try:
             kinematic.append(float(lin.sampled_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=p_hat, **kw), 1.0 / float(
                 cfg.camera_settings.rate_hz))[1][0].real))

@@ -5,8 +5,14 @@
       +------------------------------ LegVelocityActuation <------------------------------------+
 
 `simulate_closed_loop` checks the scenario (stroke, singularity of N^T at the goal, visible legs),
-builds the diagram, runs it, samples every signal once per camera period and returns them with
-the summary of docs/simulate.md.
+builds the diagram (or reuses one), runs it, samples every signal once per camera period and returns
+them with the summary of docs/simulate.md.
+
+What changes from one run to the next lives in the context, not in the built systems: the goal
+(DesiredLegDirections' parameter), the ^cA_i estimate and the gain schedule (LegServoController's
+parameters), the noise amplitude and seed (LegCamera's parameter; its random generator is state).
+So one `build_closed_loop` serves every run with the same robot, camera, servoed legs and plant
+settings (`run_structure`): `new_run_context` then `run_and_log`, or `simulate_closed_loop(loop=...)`.
 """
 from __future__ import annotations
 
@@ -31,7 +37,13 @@ from legvision.models.vision_kinematics import interaction_matrices_M, interacti
 from legvision.systems.desired_leg_directions import DesiredLegDirections, desired_leg_directions
 from legvision.systems.leg_camera import LegCamera
 from legvision.systems.leg_direction_estimator import LegDirectionEstimator
-from legvision.systems.leg_servo_controller import LegServoController, check_leg_selection
+from legvision.systems.leg_servo_controller import (
+    STATUS_SINGULAR,
+    STATUS_TOO_FEW_LEGS,
+    LegServoController,
+    ServoStatus,
+    check_leg_selection,
+)
 
 # N^T at the goal is called singular below this ratio of its extreme singular values.
 SINGULAR_RCOND = 1e-6
@@ -71,7 +83,6 @@ def scenario_poses(cfg) -> tuple[Pose, Pose]:
 
 def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
     """sigma_min / sigma_max of the stacked N^T (eq. 27, 29) at the goal, with the servoed legs."""
-
     q, _ = inverse_kinematics(cfg.geometry, goal)
     u_d = desired_leg_directions(cfg.geometry, cfg.camera, goal)
     idx = list(legs)
@@ -82,7 +93,6 @@ def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
 
 def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> float:
     """Raise a LegvisionError naming the cause if the run cannot work; return N^T's rcond at the goal."""
-
     g = cfg.geometry
     for name, pose in (("start", start), ("goal", goal)):
         q, _ = inverse_kinematics(g, pose)
@@ -128,16 +138,26 @@ class ClosedLoopDiagram:
 
     diagram: object
     hexapod: object  # diagrams.plant.ActuatedHexapod
-    desired: object  # DesiredLegDirections
+    desired: DesiredLegDirections
+    controller: LegServoController
+    camera: LegCamera | None  # the geometric camera (None with the rendered one)
+    rendered: object  # diagrams.rendered_camera.RenderedLegCamera or None
+    structure: tuple  # run_structure(cfg, camera) of the configuration it was built for
     rate_hz: float  # camera = controller rate
     latency_s: float  # controller update delay after each camera sample
     logged: dict  # name -> OutputPort, every signal sampled by `run_and_log`
     visualizer: object = None  # MeshcatVisualizer or None
 
 
+def run_structure(cfg, camera: str) -> tuple:
+    """What a built closed loop fixes: camera kind, robot, [camera] table, servoed legs, joint sensors, plant settings.
+    Two configurations with the same structure can share one diagram (noise, seed, gain, goal, duration differ per run)."""
+    s = cfg.settings
+    return camera, s.robot, s.camera, tuple(s.controller.legs), s.controller.use_joint_sensors, s.simulation
+
+
 def show_leg_camera(meshcat, camera, target_W) -> None:
     """Draw the leg camera (a box along its optical axis) and view the scene from behind its shoulder."""
-
     X_WC = camera.X_WC.to_drake()
     meshcat.SetObject("leg_camera/body", Box(0.06, 0.05, 0.09), Rgba(0.15, 0.35, 0.8, 1.0))
     meshcat.SetTransform("leg_camera/body", X_WC @ RigidTransform([0.0, 0.0, -0.045]))
@@ -148,12 +168,13 @@ def show_leg_camera(meshcat, camera, target_W) -> None:
     meshcat.SetCameraPose(eye, target_W)
 
 
-def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, camera: str = "geometric", meshcat=None,
-                      start: Pose | None = None) -> ClosedLoopDiagram:
+def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = None, camera: str = "geometric",
+                      meshcat=None, start: Pose | None = None) -> ClosedLoopDiagram:
     """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired.
 
-    The gain schedule, servoed legs, joint sensors, noise and seed come from `cfg`; `p_CA` is the ^cA_i
-    the controller uses (the true ones or a calibration's).
+    The servoed legs and joint sensors come from `cfg`; the default context's per-run parameters
+    too (gain schedule, noise, seed), with `goal` (default: the scenario's) and `p_CA`, the ^cA_i the
+    controller uses (default: the true ones). `new_run_context` sets them for another run.
     """
     if camera not in CAMERAS:
         raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
@@ -162,8 +183,11 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, camera: str = "geometri
     use_joint_sensors = ctrl.use_joint_sensors
 
     g = cfg.geometry
+    goal = scenario_poses(cfg)[1] if goal is None else goal
+    p_CA = cfg.p_CA_true if p_CA is None else p_CA
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg)
+    cam, rendered = None, None
     if camera == "geometric":
         rate = cfg.camera_settings.rate_hz
         cam = builder.AddNamedSystem("leg_camera", LegCamera(g, cfg.camera, cfg.noise_deg, rate, cfg.seed,
@@ -189,7 +213,6 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, camera: str = "geometri
     builder.Connect(controller.GetOutputPort("leg_velocity_command"), hexapod.command_input)
     visualizer = None
     if meshcat is not None:
-
         visualizer = MeshcatVisualizer.AddToBuilder(builder, hexapod.scene_graph, meshcat,
                                                     MeshcatVisualizerParams(publish_period=1.0 / 30.0))
         show_leg_camera(meshcat, cfg.camera, np.asarray(cfg.camera_settings.target, dtype=float))
@@ -198,7 +221,29 @@ def build_closed_loop(cfg, goal: Pose, p_CA: np.ndarray, camera: str = "geometri
               **{name: controller.GetOutputPort(name) for name in
                  ("leg_velocity_command", "servo_error", "camera_twist", "servo_status")},
               "leg_lengths": hexapod.leg_lengths_output}
-    return ClosedLoopDiagram(builder.Build(), hexapod, desired, rate, latency, logged, visualizer)
+    return ClosedLoopDiagram(builder.Build(), hexapod, desired, controller, cam, rendered, run_structure(cfg, camera),
+                             rate, latency, logged, visualizer)
+
+
+def new_run_context(loop: ClosedLoopDiagram, cfg, goal: Pose | None = None, p_CA: np.ndarray | None = None):
+    """A fresh root context of `loop.diagram` with one run's goal (default: the scenario's), ^cA_i estimate
+    (default: the true ones), gain schedule, noise amplitude and seed (from `cfg`).
+
+    Raises ConfigError when `cfg` needs another diagram (a different `run_structure`).
+    """
+    camera = loop.structure[0]
+    if run_structure(cfg, camera) != loop.structure:
+        raise ConfigError("this closed-loop diagram was built for another robot, camera, leg selection or plant "
+                          "settings than the configuration of the run")
+    context = loop.diagram.CreateDefaultContext()
+    goal = scenario_poses(cfg)[1] if goal is None else goal
+    loop.desired.set_goal(loop.desired.GetMyMutableContextFromRoot(context), goal)
+    controller_context = loop.controller.GetMyMutableContextFromRoot(context)
+    loop.controller.set_p_CA_estimate(controller_context, cfg.p_CA_true if p_CA is None else p_CA)
+    loop.controller.set_gain(controller_context, cfg.controller.gain_schedule())
+    if loop.camera is not None:
+        loop.camera.set_noise(loop.camera.GetMyMutableContextFromRoot(context), cfg.noise_deg, cfg.seed)
+    return context
 
 
 @dataclass
@@ -215,15 +260,20 @@ class ClosedLoopRun:
 
 
 def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress: bool = False,
-                realtime_rate: float | None = None, meshcat=None, record_html: bool = False) -> ClosedLoopRun:
-    """Simulate from `start` for `duration` s, sampling every logged port once per camera period."""
+                realtime_rate: float | None = None, meshcat=None, record_html: bool = False,
+                context=None) -> ClosedLoopRun:
+    """Simulate from `start` for `duration` s, sampling every logged port once per camera period.
 
+    context: a root context of loop.diagram (`new_run_context`); default the diagram's default context.
+    """
     hexapod = loop.hexapod
-    simulator = Simulator(loop.diagram)
+    context = loop.diagram.CreateDefaultContext() if context is None else context
+    simulator = Simulator(loop.diagram, context)
     if realtime_rate is not None:
         simulator.set_target_realtime_rate(float(realtime_rate))
-    context = simulator.get_mutable_context()
     hexapod.set_initial_pose(context, start)
+    if loop.rendered is not None:
+        loop.rendered.initialize(context, start)
     port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in loop.logged.items()}
     actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
     period = 1.0 / loop.rate_hz
@@ -264,7 +314,7 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
 
 def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", meshcat=None,
                          goal: Pose | None = None, record_html: bool = False, progress: bool = False,
-                         realtime_rate: float | None = None) -> ClosedLoopResult:
+                         realtime_rate: float | None = None, loop: ClosedLoopDiagram | None = None) -> ClosedLoopResult:
     """Run the leg-direction servo (eq. 32) on the multibody hexapod, with the settings of `cfg`.
 
     Args:
@@ -275,6 +325,8 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
         record_html: with meshcat, a standalone Meshcat recording in result.meshcat_html.
         progress: report the simulated time on stderr.
         realtime_rate: pace the simulation, e.g. 1.0 to watch it live in Meshcat.
+        loop: a diagram from `build_closed_loop` with the same `run_structure` (built with `meshcat`
+            if one is given) to run again with this run's parameters; default: build one.
     """
     ctrl = cfg.controller
     noise_deg, duration, gain, seed = cfg.noise_deg, cfg.scenario.duration, ctrl.gain, cfg.seed
@@ -286,13 +338,18 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     goal = default_goal if goal is None else goal
     rcond = check_scenario(cfg, start, goal, legs, p_CA)
     schedule = ctrl.gain_schedule()
-    loop = build_closed_loop(cfg, goal, p_CA, camera, meshcat, start)
-    run = run_and_log(loop, start, duration, progress, realtime_rate, meshcat, record_html)
+    if loop is None:
+        loop = build_closed_loop(cfg, goal, p_CA, camera, meshcat, start)
+    elif loop.structure[0] != camera:
+        raise ConfigError(f"this closed-loop diagram has the {loop.structure[0]} camera, not the {camera} one")
+    context = new_run_context(loop, cfg, goal, p_CA)
+    u_desired_C = loop.desired.u_desired_C(loop.desired.GetMyContextFromRoot(context))
+    run = run_and_log(loop, start, duration, progress, realtime_rate, meshcat, record_html, context)
     n = len(run.times)
     leg_error_sq = np.sum(run.signals["servo_error"].reshape(n, 6, 3) ** 2, axis=2)
     result = ClosedLoopResult(run.times, leg_error_sq, leg_error_sq.sum(axis=1), run.signals["leg_lengths"],
                               run.signals["leg_velocity_command"], run.platform_poses, {}, run.signals, goal, start,
-                              loop.desired.u_desired_C, run.meshcat_html)
+                              u_desired_C, run.meshcat_html)
     simulated = duration + 2 * loop.latency_s
     result.summary = summarize(cfg, result, dict(
         gain=gain, adaptive_gain=schedule.adaptive, noise_deg=noise_deg, duration_s=duration, legs=list(legs),
@@ -326,7 +383,7 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
     servoed = run["legs"]
     expected = None if run["adaptive_gain"] else -2.0 * run["gain"]
     slope = fitted_log_slope(result.times, result.E_sq)
-    status = result.signals["servo_status"][:, 0]
+    status = ServoStatus(result.signals["servo_status"].T).code
     q = result.leg_lengths
     return {
         "final_position_error_mm": float(1e3 * np.linalg.norm(final.p - goal.p)),
@@ -345,8 +402,8 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
         "leg_length_range_m": [float(q.min()), float(q.max())],
         "max_leg_speed_m_s": float(np.max(np.abs(result.leg_velocity_command))),
         "actuation_tracking_error_max_m": float(np.max(result.signals["actuation_tracking_error"])),
-        "safe_stop_samples": int(np.count_nonzero(status == 1.0)),
-        "singular_samples": int(np.count_nonzero(status == 2.0)),
+        "safe_stop_samples": int(np.count_nonzero(status == STATUS_TOO_FEW_LEGS)),
+        "singular_samples": int(np.count_nonzero(status == STATUS_SINGULAR)),
         "min_valid_legs": int(result.signals["leg_validity"].sum(axis=1).min()),
         "samples": int(len(result.times)),
         **{k: v for k, v in run.items() if k not in ("gain", "noise_deg", "duration_s", "wall_time_s", "real_time_factor")},

@@ -2,14 +2,15 @@
 
 A thin Drake shell over `models.measurement.measure_leg_edges` (eq. 15-16 of the 2006 paper plus
 the noise model of Section VI-A), so the Drake path and the kinematic path of the calibration use
-the same function and the same random stream.
+the same function and the same random stream. The noise amplitude and the seed are parameters of
+the context and the random generator is part of its state: one built camera serves many runs.
 """
 from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from legvision.models.camera import CameraModel
 from legvision.models.errors import ConfigError
@@ -18,47 +19,58 @@ from legvision.models.measurement import measure_leg_edges
 from legvision.models.pose import Pose
 
 
+def _check_noise(noise_deg: float, seed: int) -> None:
+    if not (np.isfinite(noise_deg) and noise_deg >= 0):
+        raise ConfigError(f"camera noise must be a non-negative angle in degrees, got {noise_deg}")
+    if seed != int(seed) or not 0 <= seed < 2**53:
+        raise ConfigError(f"camera seed must be an integer in [0, 2^53), got {seed}")
+
+
 class LegCamera(LeafSystem):
     """Samples the two edge lines of each leg cylinder (eq. 15-16) at `rate_hz`, with noise.
 
     Args:
         geometry: the hexapod (attachment points, leg radius).
         camera: intrinsics and pose X_WC (W = base = Drake world).
-        noise_deg: maximal rotation angle of each edge's unit vector (Section VI-A), degrees.
+        noise_deg: default of the `noise` parameter: maximal rotation angle of each edge's unit
+            vector (Section VI-A), degrees.
         rate_hz: sampling rate; the measurement is held between samples.
-        seed: seed of the noise Generator, reset at each simulator initialization.
+        seed: default of the `noise` parameter's seed of the noise Generator, which is re-seeded at
+            each simulator initialization.
         platform_body_index: index of the platform body E in the `body_poses` input.
         phase_s: delay of each periodic sample after k / rate_hz (smaller than a plant step).
 
     Input `body_poses` (the plant's list of X_WB). Outputs, held between samples: `leg_edges`
     (36: leg i, edge j, 3 components of the normalized h^e in C; zeros where not visible),
     `leg_visibility` (6: 1.0 visible, 0.0 not) and `leg_edges_pixels` (36: the same lines l in
-    pixels, (l0, l1) unit; computed from the held edges when asked for). The first sample is
-    taken at initialization.
+    pixels, (l0, l1) unit, zeros where not visible; computed from the held edges when asked for).
+    The first sample is taken at initialization. Context: numeric parameter (noise_deg, seed)
+    (`set_noise`); abstract state: the np.random.Generator; `CalcForcedUnrestrictedUpdate` takes
+    one sample now.
     """
 
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel, noise_deg: float,
                  rate_hz: float, seed: int, platform_body_index, phase_s: float = 1e-5):
         super().__init__()
-        if not (np.isfinite(noise_deg) and noise_deg >= 0):
-            raise ConfigError(f"camera noise must be a non-negative angle in degrees, got {noise_deg}")
+        _check_noise(noise_deg, seed)
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigError(f"camera rate must be positive, got {rate_hz} Hz")
         self._geometry = geometry
         self._camera = camera
-        self._amplitude = float(np.deg2rad(noise_deg))
-        self._seed = int(seed)
-        self._rng = np.random.default_rng(self._seed)
         self._body = int(platform_body_index)
         self.period = 1.0 / float(rate_hz)
+        self._noise_index = self.DeclareNumericParameter(BasicVector([float(noise_deg), float(seed)]))
+        self._rng_index = self.DeclareAbstractState(AbstractValue.Make(np.random.default_rng(int(seed))))
         self._poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._edges_index = self.DeclareDiscreteState(36)
         self._visibility_index = self.DeclareDiscreteState(6)
         self.DeclareStateOutputPort("leg_edges", self._edges_index)
         self.DeclareVectorOutputPort("leg_edges_pixels", 36, self._calc_pixels,
-                                     prerequisites_of_calc={self.discrete_state_ticket(self._edges_index)})
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._edges_index),
+                                                            self.discrete_state_ticket(self._visibility_index)})
         self.DeclareStateOutputPort("leg_visibility", self._visibility_index)
-        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclareForcedUnrestrictedUpdateEvent(self._sample)
         # Samples at 0 (initialization), then period + phase, 2 period + phase, ... (offset 0 would
         # sample t = 0 twice). The small phase keeps each sample strictly after the plant step of the
         # same tick: k * period and the plant's m * time_step differ by rounding at some ticks (0.14,
@@ -66,28 +78,40 @@ class LegCamera(LeafSystem):
         # that step depending on the tick.
         if not 0.0 <= phase_s < self.period:
             raise ConfigError(f"camera phase must lie in [0, {self.period}) s, got {phase_s}")
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period + phase_s, self._sample)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, self.period + phase_s, self._sample)
 
-    def measure(self, X_WE: Pose) -> tuple[np.ndarray, np.ndarray]:
-        """(edges (6,2,3), visible (6,)) at X_WE, one draw of the noise; zeros where not visible."""
-        obs = measure_leg_edges(self._geometry, self._camera, X_WE, self._amplitude, self._rng)
-        return np.where(obs.visible[:, None, None], obs.edges, 0.0), obs.visible
+    def set_noise(self, context, noise_deg: float, seed: int) -> None:
+        """Set this run's noise amplitude (deg) and seed in `context` (this system's own context)."""
+        _check_noise(noise_deg, seed)
+        context.get_mutable_numeric_parameter(self._noise_index).SetFromVector([float(noise_deg), float(seed)])
+
+    def noise(self, context) -> tuple[float, int]:
+        """(noise_deg, seed) of `context`."""
+        noise_deg, seed = context.get_numeric_parameter(self._noise_index).get_value()
+        return float(noise_deg), int(seed)
 
     def _calc_pixels(self, context, output):
         """The held edges as pixel lines (models.camera.CameraModel.line_to_pixels), on demand."""
-        edges = context.get_discrete_state(self._edges_index).get_value().reshape(12, 3)
-        seen = np.any(edges != 0.0, axis=1)
-        pixels = np.zeros((12, 3))
+        edges = context.get_discrete_state(self._edges_index).get_value().reshape(6, 2, 3)
+        seen = context.get_discrete_state(self._visibility_index).get_value() > 0.5
+        pixels = np.zeros((6, 2, 3))
         if seen.any():
-            pixels[seen] = self._camera.line_to_pixels(edges[seen])
+            pixels[seen] = self._camera.line_to_pixels(edges[seen].reshape(-1, 3)).reshape(-1, 2, 3)
         output.SetFromVector(pixels.reshape(36))
 
-    def _initialize(self, context, discrete_state):
-        self._rng = np.random.default_rng(self._seed)
-        return self._sample(context, discrete_state)
+    def _initialize(self, context, state):
+        _, seed = self.noise(context)
+        state.get_mutable_abstract_state(self._rng_index).set_value(np.random.default_rng(seed))
+        self._sample(context, state)
 
-    def _sample(self, context, discrete_state):
+    def _sample(self, context, state):
+        """One measurement at the current platform pose; draws from the generator in `state` (a copy of the context's)."""
         X = self._poses_port.Eval(context)[self._body]
-        edges, visible = self.measure(Pose(X.rotation().matrix(), X.translation()))
-        discrete_state.set_value(self._edges_index, edges.reshape(36))
-        discrete_state.set_value(self._visibility_index, visible.astype(float))
+        noise_deg, _ = self.noise(context)
+        rng = state.get_mutable_abstract_state(self._rng_index).get_mutable_value()
+        obs = measure_leg_edges(self._geometry, self._camera, Pose(X.rotation().matrix(), X.translation()),
+                                float(np.deg2rad(noise_deg)), rng)
+        edges = np.where(obs.visible[:, None, None], obs.edges, 0.0)
+        discrete = state.get_mutable_discrete_state()
+        discrete.set_value(self._edges_index, edges.reshape(36))
+        discrete.set_value(self._visibility_index, obs.visible.astype(float))

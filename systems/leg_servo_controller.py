@@ -1,14 +1,16 @@
 """`LegServoController`: the leg-direction visual servo of the 2006 paper (eq. 20, 27, 29-32).
 
 The mathematics lives in models.vision_kinematics; this module only chooses the legs, keeps the
-last valid directions and holds the command between camera samples.
+last valid directions and holds the command between camera samples. The ^cA_i estimate and the
+gain schedule are numeric parameters of the context: one built controller serves many runs.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.containers import namedview
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from legvision.models.errors import ConfigError, KinematicsError
 from legvision.models.gain import GainSchedule
@@ -23,7 +25,8 @@ from legvision.models.vision_kinematics import (
     stack_rows,
 )
 
-# Status codes of the `servo_status` output (first component).
+# The `servo_status` output: ServoStatus(code, legs_used, gain), code one of STATUS_*.
+ServoStatus = namedview("ServoStatus", ["code", "legs_used", "gain"])
 STATUS_OK = 0.0
 STATUS_TOO_FEW_LEGS = 1.0  # fewer than three valid servoed legs: safe stop
 STATUS_SINGULAR = 2.0  # N^T rank-deficient: safe stop
@@ -49,6 +52,26 @@ def check_leg_selection(legs) -> tuple[int, ...]:
     if len(legs) < 3:
         raise ConfigError(f"legs: at least three legs are needed to control the platform (necessary condition 1), got {list(legs)}")
     return legs
+
+
+def _gain_vector(gain) -> np.ndarray:
+    """A GainSchedule (or a number: constant lambda) as the controller's `gain` parameter (5)."""
+    g = gain if isinstance(gain, GainSchedule) else GainSchedule(float(gain))
+    v = np.array([g.gain, float(g.adaptive), g.gain_zero, g.gain_inf, g.slope_zero], dtype=float)
+    if not (np.all(np.isfinite(v)) and g.gain > 0):
+        raise ConfigError(f"gain must be positive, got {g.gain}")
+    return v
+
+
+def _gain_schedule(v: np.ndarray) -> GainSchedule:
+    return GainSchedule(float(v[0]), bool(v[1] > 0.5), float(v[2]), float(v[3]), float(v[4]))
+
+
+def _p_CA_vector(p_CA) -> np.ndarray:
+    v = np.array(p_CA, dtype=float).reshape(18)
+    if not np.all(np.isfinite(v)):
+        raise ConfigError("p_CA_estimate must be six finite points")
+    return v
 
 
 def servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule) -> ServoStep:
@@ -79,9 +102,10 @@ class LegServoController(LeafSystem):
     """The control law q_dot = -lambda D_inv (N^T)^+ E (eq. 32), sampled at the camera rate.
 
     Args:
-        p_CA_estimate: (6, 3) estimate of the attachment points ^cA_i in C (true or calibrated).
+        p_CA_estimate: (6, 3) default of the `p_CA_estimate` parameter: the attachment points ^cA_i
+            in C (true or calibrated).
         geometry: the hexapod (q_med = (q_min + q_max)/2 for the sensorless variant).
-        gain: a GainSchedule (or a number: constant lambda).
+        gain: default of the `gain` parameter: a GainSchedule (or a number: constant lambda).
         legs: the servoed legs (at least three); the others are observed, not servoed, but their
             u_i still enter D_inv.
         use_joint_sensors: False uses q_med instead of q_i in eq. (27) (the `leg_lengths` input is
@@ -93,19 +117,16 @@ class LegServoController(LeafSystem):
     Inputs `leg_directions` (18), `leg_validity` (6), `desired_leg_directions` (18), `leg_lengths`
     (6). Outputs (held state): `leg_velocity_command` (6, m/s), `servo_error` (18 = E of eq. 20,
     zeros for legs not servoed or not valid), `camera_twist` (6, tau_c of eq. 31) and
-    `servo_status` (3: status code, legs used, lambda). A leg whose measurement is invalid keeps
-    its last valid direction in D_inv (the desired one before any valid sample) and leaves E and N.
+    `servo_status` (3: ServoStatus code (STATUS_*), legs used, lambda). A leg whose measurement is
+    invalid keeps its last valid direction in D_inv (the desired one before any valid sample) and
+    leaves E and N. Context parameters: `set_p_CA_estimate`, `set_gain`.
     """
 
     def __init__(self, p_CA_estimate, geometry: HexapodGeometry, gain=1.0, legs=range(6),
                  use_joint_sensors: bool = True, rate_hz: float = 50.0, latency_s: float = 1e-3):
         super().__init__()
-        self._p_CA = np.array(p_CA_estimate, dtype=float).reshape(6, 3)
-        if not np.all(np.isfinite(self._p_CA)):
-            raise ConfigError("p_CA_estimate must be six finite points")
-        self._gain = gain if isinstance(gain, GainSchedule) else GainSchedule(float(gain))
-        if not (np.isfinite(self._gain.gain) and self._gain.gain > 0):
-            raise ConfigError(f"gain must be positive, got {self._gain.gain}")
+        self._p_CA_index = self.DeclareNumericParameter(BasicVector(_p_CA_vector(p_CA_estimate)))
+        self._gain_index = self.DeclareNumericParameter(BasicVector(_gain_vector(gain)))
         self._selected = np.zeros(6, dtype=bool)
         self._selected[list(check_leg_selection(legs))] = True
         self._use_joint_sensors = bool(use_joint_sensors)
@@ -128,6 +149,20 @@ class LegServoController(LeafSystem):
         self.DeclareStateOutputPort("servo_status", self._status_index)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, latency_s, self._update)
 
+    def set_p_CA_estimate(self, context, p_CA_estimate) -> None:
+        """Set this run's ^cA_i estimate (6, 3) in `context` (this system's own context)."""
+        context.get_mutable_numeric_parameter(self._p_CA_index).SetFromVector(_p_CA_vector(p_CA_estimate))
+
+    def set_gain(self, context, gain) -> None:
+        """Set this run's gain schedule (a GainSchedule or a number) in `context`."""
+        context.get_mutable_numeric_parameter(self._gain_index).SetFromVector(_gain_vector(gain))
+
+    def p_CA_estimate(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._p_CA_index).get_value().reshape(6, 3).copy()
+
+    def gain(self, context) -> GainSchedule:
+        return _gain_schedule(context.get_numeric_parameter(self._gain_index).get_value())
+
     def _update(self, context, discrete_state):
         u = self._directions_port.Eval(context).reshape(6, 3)
         valid = self._validity_port.Eval(context) > 0.5
@@ -136,7 +171,8 @@ class LegServoController(LeafSystem):
         known = np.where(np.any(last != 0.0, axis=1)[:, None], last, u_d)
         u_used = np.where(valid[:, None], u, known)
         q = self._lengths_port.Eval(context) if self._use_joint_sensors else self._q_med
-        step = servo_step(u_used, u_d, q, self._p_CA, self._selected & valid, self._gain)
+        p_CA = context.get_numeric_parameter(self._p_CA_index).get_value().reshape(6, 3)
+        step = servo_step(u_used, u_d, q, p_CA, self._selected & valid, self.gain(context))
         discrete_state.set_value(self._command_index, step.q_dot)
         discrete_state.set_value(self._error_index, step.E.reshape(18))
         discrete_state.set_value(self._twist_index, step.tau_c)

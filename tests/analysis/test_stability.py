@@ -173,6 +173,12 @@ def test_drake_loop_rates_with_calibration_error_follow_the_kinematic_loop(cfg):
     _, kinematic = lin.sampled_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=p_CA_hat), d.period)
     assert lin.matched_difference(d.rates, kinematic) < 2e-3  # measured ~1e-4
     assert d.rates[0].real > -0.95 and np.abs(d.rates.imag).max() > 0.05  # the error does slow and rotate modes
+    # One diagram serves both estimates: the estimate is a parameter of each run's context.
+    loop = lin.drake_linearization_loop(cfg)
+    perfect = lin.drake_loop_linearization(cfg, settle_periods=2, window_periods=3, loop=loop)
+    again = lin.drake_loop_linearization(cfg, p_CA_hat, settle_periods=2, window_periods=3, loop=loop)
+    np.testing.assert_array_equal(again.Phi_k, d.Phi_k)
+    assert lin.matched_difference(perfect.rates, d.rates) > 0.05
 
 
 def test_matched_difference_pairs_nearest_eigenvalues():
