@@ -14,8 +14,6 @@ import multiprocessing as mp
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures import as_completed as futures_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,8 +31,8 @@ from legvision.analysis.calibration import (
     rms_point_error_bound,
 )
 from legvision.diagrams.calibration_procedure import record_extremal_edges
-from legvision.models.errors import ConfigError
-from legvision.models.io import write_json_atomic
+from legvision.models.errors import BackendLostError, ConfigError
+from legvision.models.io import read_json, write_json_atomic
 
 MANIFEST_FORMAT = "legvision-calibration-campaign/1"
 
@@ -102,12 +100,7 @@ def rep_path(out_dir: Path, rep: int) -> Path:
 
 def read_json_file(path: Path, what: str):
     """JSON of `path`; a missing or corrupt file is a ConfigError naming it (`what` says which file)."""
-    try:
-        return json.loads(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"corrupt {what} {path}: not valid JSON ({exc})") from None
+    return read_json(path, what)
 
 
 def load_repetition(path: Path, rep: int, method: str) -> dict:
@@ -176,55 +169,160 @@ class Progress:
 # Running: in-process, local process pool, dask.distributed
 # ---------------------------------------------------------------------------------------------
 
+# Repetitions per task: bounded whatever the campaign's size, so results are saved as they come and an
+# interrupted campaign keeps all but the chunks in flight (linear ~1-10 ms a repetition, refined ~0.5 s).
+CHUNK_REPETITIONS = {"linear": 200, "refined": 1}
+
 
 def _chunks(todo: list[int], size: int) -> list[list[int]]:
     return [todo[i:i + size] for i in range(0, len(todo), size)]
 
 
-def _connect_dask(address: str, timeout_s: float = 5.0):
+def _chunk_size(method: str, path: str) -> int:
+    return 1 if path == "diagram" else CHUNK_REPETITIONS[method]
+
+
+async def _scheduler_identity(address: str, timeout_s: float) -> dict:
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=timeout_s)
     try:
-        from distributed import Client
-    except ImportError:
-        raise ConfigError("--dask-scheduler needs dask.distributed (pip install 'dask[distributed]')") from None
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def _quiet_distributed_logs() -> None:
+    """distributed logs a lost scheduler as tracebacks; the campaign says it in one line itself."""
+    import logging
+
+    names = [n for n in logging.root.manager.loggerDict if n == "distributed" or n.startswith("distributed.")]
+    for name in names:
+        logger = logging.getLogger(name)
+        logger.setLevel(logging.CRITICAL)
+        for handler in logger.handlers:
+            handler.setLevel(logging.CRITICAL)
+
+
+def _connect_dask(address: str, timeout_s: float = 5.0):
+    """A Client of the scheduler at `address`, after checking within `timeout_s` that it is one.
+
+    distributed.Client waits forever on a server that accepts the connection but does not speak
+    Dask's protocol (an HTTP port, for instance), whatever its timeout: ask the scheduler for its
+    identity first, under a hard asyncio timeout.
+    """
+    import asyncio
+
+    from distributed import Client
+
+    try:
+        identity = asyncio.run(asyncio.wait_for(_scheduler_identity(address, timeout_s), timeout_s))
+    except (asyncio.TimeoutError, TimeoutError):
+        raise ConfigError(f"no Dask scheduler answered at {address!r} within {timeout_s:g} s "
+                          "(--dask-timeout; is it a scheduler's address, e.g. tcp://host:8786?)") from None
+    except (OSError, ValueError, TypeError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+    if not isinstance(identity, dict) or identity.get("type") != "Scheduler":
+        kind = identity.get("type") if isinstance(identity, dict) else None
+        raise ConfigError(f"{address!r} is not a Dask scheduler (it answers as {kind or 'something else'})")
+    if not identity.get("workers"):
+        raise ConfigError(f"the Dask scheduler at {address!r} has no workers")
+    _quiet_distributed_logs()
     try:
         return Client(address, timeout=f"{timeout_s}s")
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         raise ConfigError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
 
 
-def _execute(problem, method, amplitude_rad, seed, todo, workers, client, on_done, path, cfg):
-    """Run the repetitions `todo` (on the dask `client` if given), calling on_done(result) as chunks finish."""
-    if client is not None:
+def _run_on_dask(client, address, problem, method, amplitude_rad, seed, chunks, on_chunk, path, cfg) -> str:
+    """Submit every chunk (the problem travels inside each task, not scattered: a task whose worker dies
+    is recomputed elsewhere, while scattered data is lost with its holder)."""
+    from distributed.client import FutureCancelledError
+    from distributed.comm import CommClosedError
+    from distributed.scheduler import KilledWorker
 
-        n_workers = max(1, sum(client.nthreads().values()))
-        size = 1 if method == "refined" or path == "diagram" else max(1, math.ceil(len(todo) / n_workers))
-        shared = client.scatter(problem, broadcast=True)
-        futures = [client.submit(run_chunk, shared, method, amplitude_rad, seed, c, path, cfg, pure=False)
-                   for c in _chunks(todo, size)]
+    n_workers = max(1, sum(client.nthreads().values()))
+    futures = [client.submit(run_chunk, problem, method, amplitude_rad, seed, c, path, cfg, pure=False, retries=2)
+               for c in chunks]
+    try:
         for fut in as_completed(futures):
-            for res in fut.result():
-                on_done(res)
-        return f"dask ({n_workers} threads)"
+            on_chunk(fut.result())
+    except (FutureCancelledError, CommClosedError, KilledWorker, OSError, TimeoutError) as exc:
+        what = ("lost the Dask scheduler at " + address if client.status != "running"
+                else f"the Dask cluster at {address} failed ({type(exc).__name__}: {str(exc).splitlines()[0]})")
+        raise BackendLostError(f"{what}; the repetitions written so far are kept: run the same command again "
+                               "to resume") from None
+    except BaseException:
+        client.cancel(futures)
+        raise
+    return f"dask ({n_workers} threads)"
+
+
+def _worker_init(parent_pid: int) -> None:
+    """In each pool worker: die with the parent (no orphans after a SIGKILL), leave Ctrl-C to the parent."""
+    import signal
+    import threading
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
+    except (OSError, AttributeError):
+        pass
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _run_chunk_args(args):
+    return run_chunk(*args)
+
+
+def _run_on_pool(workers, problem, method, amplitude_rad, seed, chunks, on_chunk, path, cfg) -> str:
+    """A spawn process pool; on any exception (Ctrl-C included) its workers are terminated at once."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited through spawn: no worker sees a Ctrl-C
+    try:
+        pool = mp.get_context("spawn").Pool(workers, initializer=_worker_init, initargs=(os.getpid(),))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        tasks = [(problem, method, amplitude_rad, seed, c, path, cfg) for c in chunks]
+        for results in pool.imap_unordered(_run_chunk_args, tasks):
+            on_chunk(results)
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+    return f"process pool ({workers} workers)"
+
+
+def _execute(problem, method, amplitude_rad, seed, todo, workers, client, on_done, path, cfg, address=None):
+    """Run the repetitions `todo` (on the dask `client` if given), calling on_done(result) as chunks finish."""
+    chunks = _chunks(todo, _chunk_size(method, path))
+
+    def on_chunk(results):
+        for res in results:
+            on_done(res)
+
+    if client is not None:
+        return _run_on_dask(client, address, problem, method, amplitude_rad, seed, chunks, on_chunk, path, cfg)
     # Linear repetitions cost ~1 ms: a process pool only pays off for the refined method.
     parallel = workers > 1 and len(todo) > 1 and (method == "refined" or path == "diagram" or len(todo) > 20000)
     if not parallel:
         for r in todo:
             on_done(run_repetition(problem, method, amplitude_rad, seed, r, path, cfg))
         return "in-process"
-
-    size = 1 if method == "refined" or path == "diagram" else math.ceil(len(todo) / workers)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_chunk, problem, method, amplitude_rad, seed, c, path, cfg)
-                   for c in _chunks(todo, size)]
-        try:
-            for fut in futures_completed(futures):
-                for res in fut.result():
-                    on_done(res)
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
-    return f"process pool ({workers} workers)"
+    return _run_on_pool(workers, problem, method, amplitude_rad, seed, chunks, on_chunk, path, cfg)
 
 
 @dataclass
@@ -259,13 +357,14 @@ def run_campaign(problem: CalibrationProblem, method: str, noise_deg: float, rep
     client = _connect_dask(dask_scheduler, dask_timeout_s) if dask_scheduler else None  # before any file
     try:
         return _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude,
-                    t0, path, cfg)
+                    t0, path, cfg, dask_scheduler)
     finally:
         if client is not None:
             client.close()
 
 
-def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0, path, cfg):
+def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude, t0, path, cfg,
+         address):
     manifest = campaign_manifest(problem, method, noise_deg, seed, config_raw, path)
     done = {} if out_dir is None else prepare_campaign_dir(out_dir, manifest, reps)
     resumed = len(done)
@@ -279,7 +378,8 @@ def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progr
         bar.advance()
 
     t_run = time.perf_counter()
-    backend = _execute(problem, method, amplitude, seed, todo, workers, client, on_done, path, cfg) if todo else "resumed"
+    backend = (_execute(problem, method, amplitude, seed, todo, workers, client, on_done, path, cfg, address)
+               if todo else "resumed")
     run_time = time.perf_counter() - t_run
     results = [done[r] for r in range(reps)]
     summary = summarize(problem, method, noise_deg, seed, results)

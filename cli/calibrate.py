@@ -75,7 +75,8 @@ def run(args) -> int:
     save_calibration(f"{args.out}/calibration.json", first["p_CA"], args.method, noise_deg, seed, problem.n,
                      p_CA_std=first["p_CA_std"],
                      extra={"repetition": 0, "path": args.path, "configurations": list(problem.labels),
-                            "seed_rule": "numpy.random.default_rng(SeedSequence([seed, repetition]).generate_state(1, uint64)[0])"})
+                            "seed_rule": "numpy.random.default_rng(SeedSequence([seed, repetition]).generate_state(1, uint64)[0])"},
+                     cfg=cfg)
     _report(args, result.summary, problem)
     return 0
 
@@ -151,6 +152,7 @@ def run_rendered(args, cfg, seed: int) -> int:
                      p_CA_std=rep["p_CA_std"],
                      extra={"repetition": 0, "camera": "rendered", "path": "kinematic",
                             "configurations": list(problem.labels),
-                            "configurations_tracked_per_leg": summary["configurations_tracked_per_leg"]})
+                            "configurations_tracked_per_leg": summary["configurations_tracked_per_leg"]},
+                     cfg=cfg)
     _report(args, summary, problem)
     return 0

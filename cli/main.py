@@ -2,7 +2,8 @@
 
 Each command module defines HELP (one line), add_arguments(parser) and run(args) -> int, and
 keeps heavy imports (pydrake) inside run() so `legvision --help` stays fast. Any LegvisionError
-becomes one line on stderr and exit code 2.
+becomes one line on stderr and its exit code (docs/cli_robustness.md): 0 done, 2 refused, 3 diverged,
+4 Dask scheduler lost (rerun resumes), 130 interrupted.
 """
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from legvision.models.errors import LegvisionError
+from legvision.models.errors import EXIT_INTERRUPTED, EXIT_REFUSED, LegvisionError
 
 # (subcommand, module)
 COMMANDS = [
@@ -64,14 +65,14 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except LegvisionError as exc:
         sys.stderr.write(f"legvision {args.command}: error: {exc}\n")
-        return 2
+        return exc.exit_code
     except OSError as exc:  # unwritable --out, a file where a folder is expected, disk full, ...
         where = f": {exc.filename}" if exc.filename else ""
         sys.stderr.write(f"legvision {args.command}: error: {exc.strerror or exc}{where}\n")
-        return 2
+        return EXIT_REFUSED
     except KeyboardInterrupt:
         sys.stderr.write(f"legvision {args.command}: interrupted; results written so far are kept\n")
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

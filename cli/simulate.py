@@ -89,7 +89,7 @@ def run(args) -> int:
     from legvision.models.io import to_json_text
 
     cfg = load_config(args.config, [*args.set, *shorthand_overrides(args)])
-    p_CA = load_calibration(args.calibration)["p_CA"] if args.calibration else None
+    p_CA = load_calibration(args.calibration, cfg)["p_CA"] if args.calibration else None
     out = Path(args.out)
     check_output_folder(out)  # models.io: tries to write, so it also holds for root and /proc
 

@@ -79,7 +79,7 @@ def run(args) -> int:
     p_CA = cam.X_CW.apply(g.p_WA)
     directions = st.perturbation_directions(rng, args.directions)
     if args.calibration:
-        p_CA_hat = load_calibration(args.calibration)["p_CA"]
+        p_CA_hat = load_calibration(args.calibration, cfg)["p_CA"]
         estimate = f"calibration file {args.calibration}"
     else:
         p_CA_hat = p_CA + 1e-3 * args.calib_error_mm * directions[0]

@@ -469,6 +469,8 @@ def load_config(path: str | Path | None = None, overrides=None) -> Config:
         user = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a legvision configuration") from None
     return merge_and_validate(user, str(path), overrides)
 
 

@@ -10,6 +10,11 @@ from typing import Any
 
 import numpy as np
 
+from legvision.models.errors import ConfigError
+
+# Input JSON files larger than this are refused before reading (a calibration file is ~2 kB).
+MAX_JSON_BYTES = 64 * 2**20
+
 
 def _jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
@@ -71,3 +76,25 @@ def save_figure_atomic(fig, path: str | Path, dpi: int = 110) -> Path:
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return write_bytes_atomic(path, buf.getvalue())
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The JSON in `path`; ConfigError naming the file (and `what` it should be) if it cannot be read,
+    is larger than MAX_JSON_BYTES, is not UTF-8 text, is not valid JSON or is nested too deeply."""
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_JSON_BYTES:
+            raise ConfigError(f"corrupt {what} {path}: larger than {MAX_JSON_BYTES // 2**20} MB")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"corrupt {what} {path}: not UTF-8 text (byte {exc.start})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"corrupt {what} {path}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    except RecursionError:
+        raise ConfigError(f"corrupt {what} {path}: nested too deeply") from None

@@ -1,0 +1,153 @@
+"""Runs that fail say so (issue 17): the CLI is the subject, in a subprocess, for each failure a run can meet
+after its input was accepted. docs/cli_robustness.md lists the exit codes and guards these tests hold."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+PY = sys.executable
+
+
+def legvision(*args, cwd=None, timeout=300, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "legvision.cli.main", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd, **kw)
+
+
+def one_line(proc, code: int, *words) -> str:
+    lines = proc.stderr.strip().splitlines()
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == code, (proc.returncode, proc.stderr)
+    assert len(lines) == 1, proc.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _big_linear_campaign(out: Path) -> subprocess.Popen:
+    """A linear campaign large enough to run on the process pool (more than 20 000 repetitions)."""
+    proc = subprocess.Popen([PY, "-m", "legvision.cli.main", "calibrate", "--reps", "30000", "--workers", "2", "--quiet",
+                             "--noise-deg", "0.05", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while len(list((out / "reps").glob("rep_*.json"))) < 1:  # the first bounded chunk is saved
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no repetition saved"
+        time.sleep(0.1)
+    return proc
+
+
+def test_ctrl_c_stops_a_big_pool_campaign_in_one_line_keeping_its_chunks(tmp_path):
+    proc = _big_linear_campaign(tmp_path / "o")
+    workers = _children(proc.pid)
+    assert len(workers) >= 2
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole process group
+    _, err = proc.communicate(timeout=60)
+    lines = err.strip().splitlines()
+    assert proc.returncode == 130 and len(lines) == 1 and "interrupted" in lines[0], err
+    time.sleep(0.5)
+    assert not any(_alive(w) for w in workers)
+    kept = len(list((tmp_path / "o" / "reps").glob("rep_*.json")))
+    assert 1 <= kept < 30000
+
+
+def test_no_pool_worker_outlives_a_killed_campaign(tmp_path):
+    proc = _big_linear_campaign(tmp_path / "o")
+    workers = _children(proc.pid)
+    assert len(workers) >= 2
+    proc.kill()
+    proc.communicate(timeout=60)
+    deadline = time.monotonic() + 10
+    while any(_alive(w) for w in workers):
+        assert time.monotonic() < deadline, f"orphaned workers {[w for w in workers if _alive(w)]}"
+        time.sleep(0.1)
+
+
+# --- input files that are not what they claim (item 7) and implausible calibrations (item 9) --------------
+
+
+def _calibration(p_CA, made_for=None) -> str:
+    return json.dumps({"format": "legvision-calibration/1", "p_CA": p_CA, "made_for": made_for})
+
+
+def _true_p_CA():
+    from legvision.models.config import load_config
+
+    return load_config().p_CA_true
+
+
+def _input_files(root: Path) -> None:
+    from legvision.models.calibration_file import made_for
+    from legvision.models.config import load_config
+
+    p = _true_p_CA()
+    files = {
+        "latin1.toml": "# réglage de l'atelier\n[noise]\namplitude_deg = 0.1\n".encode("latin-1"),
+        "binary.bin": bytes(range(256)) * 8,
+        "deep.json": b"[" * 100000 + b"]" * 100000,
+        "deep.toml": b"a = " + b"[" * 100000 + b"]" * 100000 + b"\n",
+        "latin1.json": '{"format": "legvision-calibration/1", "note": "é"}'.encode("latin-1"),
+        "identical.json": _calibration([p[0].tolist()] * 6).encode(),
+        "behind.json": _calibration((p * [1, 1, -1]).tolist()).encode(),
+        "millimetres.json": _calibration((1e3 * p).tolist()).encode(),
+        "other_camera.json": _calibration(p.tolist(), made_for(load_config(None, ["camera.position=[1.2, 0.0, 0.35]"]))).encode(),
+        "good.json": _calibration(p.tolist(), made_for(load_config())).encode(),
+    }
+    for name, data in files.items():
+        (root / name).write_bytes(data)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["info", "--config", "@latin1.toml"], ["UTF-8"]),
+    (["info", "--config", "@binary.bin"], ["UTF-8"]),
+    (["info", "--config", "@deep.toml"], ["nested too deeply"]),
+    (["simulate", "--calibration", "@binary.bin"], ["not UTF-8"]),
+    (["simulate", "--calibration", "@latin1.json"], ["not UTF-8"]),
+    (["simulate", "--calibration", "@deep.json"], ["nested too deeply"]),
+    (["stability", "--calibration", "@deep.json"], ["nested too deeply"]),
+    (["simulate", "--calibration", "@identical.json"], ["apart", "tolerance"]),
+    (["simulate", "--calibration", "@behind.json"], ["behind the camera"]),
+    (["simulate", "--calibration", "@millimetres.json"], ["metres expected"]),
+    (["simulate", "--calibration", "@other_camera.json"], ["made for camera.position"]),
+], ids=lambda v: "-".join(v) if isinstance(v, list) else None)
+def test_input_files_that_cannot_be_used_are_refused_in_one_line(tmp_path, args, words):
+    _input_files(tmp_path)
+    argv = [a.replace("@", f"{tmp_path}/") for a in args]
+    before = sorted(tmp_path.iterdir())
+    one_line(legvision(*argv, "--out", tmp_path / "o") if argv[0] != "info" else legvision(*argv), 2, *words)
+    assert sorted(tmp_path.iterdir()) == before
+
+
+def test_a_calibration_made_for_this_robot_and_camera_is_accepted(tmp_path):
+    from legvision.models.calibration_file import load_calibration
+    from legvision.models.config import load_config
+
+    _input_files(tmp_path)
+    data = load_calibration(tmp_path / "good.json", load_config())
+    assert abs(data["p_CA"] - _true_p_CA()).max() == 0.0
