@@ -23,16 +23,17 @@ FORMAT = "legvision-calibration/1"
 # The configuration keys that determine the ^cA_i (robot geometry; camera intrinsics and pose).
 ROBOT_KEYS = ("base_radius", "base_half_angle_deg", "platform_radius", "platform_half_angle_deg", "stroke_min",
               "stroke_max", "leg_radius")
-CAMERA_KEYS = ("width", "height", "fx", "fy", "cx", "cy", "position", "target")
+CAMERA_KEYS = ("width", "height", "fx", "fy", "cx", "cy", "position", "target", "rotation")
 # The distances between the six ^cA_i must be the base's A_i distances within this (m): far above any
 # calibration error of Section VI-C (mm), far below a wrong unit or a degenerate file.
 DISTANCE_TOLERANCE_M = 0.02
 
 
 def made_for(cfg) -> dict[str, dict[str, Any]]:
-    """The identity of the robot and camera a calibration of `cfg` is made for."""
+    """The identity of the robot and camera (camera 0: the ^cA_i are in its frame) a calibration of `cfg` is made for."""
     tables = cfg.as_dict()
-    return {"robot": {k: tables["robot"][k] for k in ROBOT_KEYS}, "camera": {k: tables["camera"][k] for k in CAMERA_KEYS}}
+    camera = tables["camera"][0] if isinstance(tables["camera"], list) else tables["camera"]
+    return {"robot": {k: tables["robot"][k] for k in ROBOT_KEYS}, "camera": {k: camera.get(k) for k in CAMERA_KEYS}}
 
 
 def save_calibration(path, p_CA, method: str, noise_deg: float, seed: int, configurations_used: int,
