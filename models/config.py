@@ -48,6 +48,8 @@ class RobotConfig:
     stroke_max: float = _field(0.485, "longest leg, m", positive=True)
     leg_radius: float = _field(0.02, "radius of the observed cylinder of each leg (axis through A_i), m", positive=True)
     platform_mass: float = _field(2.0, "kg, for the Drake plant", positive=True)
+    max_leg_speed: float = _field(0.08, "largest leg speed of the actuators, m/s (the drive scales q_dot to it; the qp law keeps below it)",
+                                  positive=True)
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,13 @@ class ControllerConfig:
     slope_zero: float = _field(30.0, "adaptive: -lambda'(0)", positive=True)
     legs: tuple[int, ...] = _field((0, 1, 2, 3, 4, 5), "legs used in the servo, 0-based (at least three, necessary condition 1)")
     use_joint_sensors: bool = _field(True, "false: q_med instead of q_i in eq. (27)")
+    law: Literal["classic", "qp"] = _field("classic", "classic: eq. (31); qp: the same least squares under stroke, speed "
+                                           "(and singularity) constraints, docs/constrained_servo.md")
+    stroke_margin: float = _field(0.002, "qp: every leg kept this far inside [q_min, q_max], m", minimum=0.0)
+    min_singularity: float = _field(0.0, "qp: lower bound on sigma_min/sigma_max of singularity_measure (0: no bound)",
+                                    minimum=0.0, maximum=1.0)
+    singularity_measure: Literal["N", "D_inv"] = _field("N", "qp: N = N^T of the servoed legs (eq. 29), D_inv = eq. (13)")
+    qp_solver: Literal["osqp", "clarabel"] = _field("osqp", "qp: the Drake-shipped solver (docs/constrained_servo.md)")
 
     def gain_schedule(self) -> GainSchedule:
         return GainSchedule(self.gain, self.adaptive, self.gain_zero, self.gain_inf, self.slope_zero)
@@ -112,6 +121,26 @@ class ScenarioConfig:
     goal_translation: tuple[float, float, float] = _field((0.0, 0.0, 0.10), "goal offset in the start platform frame, m", length=3)
     goal_rotation_deg: tuple[float, float, float] = _field((15.0, 0.0, 0.0), "roll, pitch, yaw of the goal relative to the start, deg", length=3)
     duration: float = _field(10.0, "simulated time, s", positive=True)
+    start_translation: tuple[float, float, float] = _field((0.0, 0.0, 0.0), "start offset from the home pose "
+                                                           "(all legs at q_min), in its frame, m", length=3)
+    start_rotation_deg: tuple[float, float, float] = _field((0.0, 0.0, 0.0), "roll, pitch, yaw of the start "
+                                                            "relative to the home pose, deg", length=3)
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """A path of desired leg directions instead of the constant goal (docs/constrained_servo.md): SE(3) geodesics
+    from the start through the via-points to the goal, each timed by a minimum-jerk profile."""
+
+    path: Literal["none", "geodesic"] = _field("none", "none: the constant goal of Section VI-B; geodesic: the timed path")
+    via_points: tuple[tuple[float, ...], ...] = _field((), "poses [x, y, z (m), roll, pitch, yaw (deg)] in the start "
+                                                       "frame, passed in order before the goal")
+    times: tuple[float, ...] = _field((), "arrival time at each via-point and at the goal, s (empty: duration split "
+                                          "by the geodesics' lengths)")
+    duration: float = _field(5.0, "time to the goal when times is empty, s", positive=True)
+    feed_forward: bool = _field(True, "add the target's rate u_i x du_di/dt to the servo (eq. 20 with a moving target)")
+    min_rcond: float = _field(1e-3, "refuse a path where sigma_min/sigma_max of N^T or D falls below this",
+                              minimum=0.0, maximum=1.0)
 
 
 @dataclass(frozen=True)
@@ -136,6 +165,7 @@ class Settings:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
 
@@ -322,6 +352,10 @@ class Config:
         return self.settings.scenario
 
     @property
+    def trajectory(self) -> TrajectoryConfig:
+        return self.settings.trajectory
+
+    @property
     def simulation(self) -> SimulationConfig:
         return self.settings.simulation
 
@@ -338,10 +372,16 @@ class Config:
         """The true ^cA_i (6, 3): the base attachment points in the camera frame."""
         return self.camera.X_CW.apply(self.geometry.p_WA)
 
+    def start_pose(self) -> Pose:
+        """X_WE of the start: the home pose (all legs at q_min) moved by scenario.start_translation/_rotation_deg."""
+        s = self.settings.scenario
+        offset = Pose(rotation_from_rpy(np.deg2rad(s.start_rotation_deg)), np.asarray(s.start_translation, dtype=float))
+        return self.geometry.home_pose() @ offset
+
     def goal_pose(self, start: Pose | None = None) -> Pose:
         """X_WE of the goal: the start pose moved along its own z, then rotated about its own axes."""
         s = self.settings.scenario
-        start = start if start is not None else self.geometry.home_pose()
+        start = start if start is not None else self.start_pose()
         offset = Pose(rotation_from_rpy(np.deg2rad(s.goal_rotation_deg)), np.asarray(s.goal_translation, dtype=float))
         return start @ offset
 
@@ -421,6 +461,18 @@ def build_config(settings: Settings, source: str = "defaults") -> Config:
         raise ConfigError(f"controller.legs: expected distinct leg indices in 0..5, got {list(k.legs)}")
     if len(k.legs) < 3:
         raise ConfigError(f"controller.legs: at least three legs are needed (necessary condition 1), got {list(k.legs)}")
+    if 2 * k.stroke_margin >= r.stroke_max - r.stroke_min:
+        raise ConfigError(f"controller.stroke_margin ({k.stroke_margin} m) leaves no stroke: it must be below half of "
+                          f"{r.stroke_max - r.stroke_min:.4f} m")
+    tr = settings.trajectory
+    for j, point in enumerate(tr.via_points):
+        if len(point) != 6:
+            raise ConfigError(f"trajectory.via_points[{j}]: expected [x, y, z, roll, pitch, yaw], got {list(point)}")
+    if tr.times and len(tr.times) != len(tr.via_points) + 1:
+        raise ConfigError(f"trajectory.times: expected {len(tr.via_points) + 1} times (one per via-point and the goal), "
+                          f"got {len(tr.times)}")
+    if tr.times and (tr.times[0] <= 0 or any(b <= a for a, b in zip(tr.times[:-1], tr.times[1:]))):
+        raise ConfigError(f"trajectory.times: expected positive increasing times, got {list(tr.times)}")
     geometry = table_de_stewart(
         base_radius=r.base_radius,
         base_half_angle_deg=r.base_half_angle_deg,

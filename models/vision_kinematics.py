@@ -49,6 +49,15 @@ def leg_errors(u_C: np.ndarray, u_desired_C: np.ndarray) -> np.ndarray:
     return np.cross(u_C, u_desired_C)
 
 
+def target_error_rate(u_C: np.ndarray, u_desired_rate_C: np.ndarray) -> np.ndarray:
+    """The part of de_i/dt due to a moving target (eq. 20 differentiated at fixed u_i): u_i x du_di/dt. (..., n, 3).
+
+    With it the error dynamics are E_dot = N^T tau_c + dE/dt|_u, and tau_c = -(N^T)^+ (lambda E + dE/dt|_u)
+    restores E_dot = -lambda E about the moving target (the feed-forward term).
+    """
+    return np.cross(u_C, u_desired_rate_C)
+
+
 def adaptive_gain(error_norm: float, gain_zero: float, gain_inf: float, slope_zero: float) -> float:
     """ViSP's vpAdaptiveGain: lambda(x) = (l0 - linf) exp(-l0' x / (l0 - linf)) + linf.
 

@@ -178,3 +178,19 @@ def test_cli_duplicate_camera_names_give_one_line(tmp_path):
     path.write_text('[[camera]]\nname = "a"\n[[camera]]\nname = "a"\nposition = [0.0, 1.0, 0.35]\n')
     r = run_cli("info", "--config", str(path))
     assert r.returncode == 2 and "two cameras are named 'a'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_trajectory_and_qp_law_settings_are_read_and_checked():
+    from legvision.models.config import load_config as load
+
+    cfg = load(overrides=["controller.law=qp", "trajectory.path=geodesic",
+                          "trajectory.via_points=[[0, 0, 0.05, 0, 0, 0]]", "trajectory.times=[2.0, 5.0]"])
+    assert cfg.controller.law == "qp" and cfg.trajectory.via_points == ((0.0, 0.0, 0.05, 0.0, 0.0, 0.0),)
+    with pytest.raises(ConfigError, match=r"trajectory.via_points\[0\]: expected \[x, y, z, roll, pitch, yaw\]"):
+        load(overrides=["trajectory.via_points=[[0, 0, 0.05]]"])
+    with pytest.raises(ConfigError, match="trajectory.times: expected 2 times"):
+        load(overrides=["trajectory.via_points=[[0, 0, 0.05, 0, 0, 0]]", "trajectory.times=[5.0]"])
+    with pytest.raises(ConfigError, match="controller.law: expected one of"):
+        load(overrides=["controller.law=fast"])
+    with pytest.raises(ConfigError, match="controller.stroke_margin"):
+        load(overrides=["controller.stroke_margin=0.08"])
