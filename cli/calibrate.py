@@ -46,6 +46,16 @@ def add_arguments(p):
                    help="kinematic: poses from forward kinematics (fast); diagram: drive the Drake plant "
                         "through the configurations with leg commands and record them with the LegCamera")
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--design", default=None, metavar="CRITERION",
+                   help="image only --configurations N chosen by a-optimal | d-optimal (trace | determinant of the "
+                        "linear CRLB, greedy + exchange), heuristic (2006: largest angles between leg directions) or random")
+    p.add_argument("--configurations", type=int, default=None, metavar="N", help="number of configurations of --design")
+    p.add_argument("--candidates", default="extremal", choices=("extremal", "grid"),
+                   help="--design candidates: the 64 extremal configurations, or the 729 with each leg at min, middle "
+                        "or max length (default: extremal)")
+    p.add_argument("--design-curve", action="store_true",
+                   help="instead of a campaign: every criterion at 8, 16, ..., 64 configurations (linear method, "
+                        "--reps repetitions, default 100); writes DIR/design_curve.json and DIR/design_curve.png")
 
 
 def run(args) -> int:
@@ -62,11 +72,21 @@ def run(args) -> int:
     if not (args.dask_timeout > 0 and args.dask_timeout != float("inf")):
         raise ConfigError(f"--dask-timeout must be a positive number of seconds, got {args.dask_timeout}")
     if args.camera == "rendered":
+        if args.design or args.configurations is not None or args.design_curve:
+            raise ConfigError("--design/--design-curve choose among the geometric camera's configurations; not with --camera rendered")
         return run_rendered(args, cfg, seed)
     noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
+    if args.design_curve:
+        return run_design_curve(args, cfg, seed, noise_deg)
     reps = 1 if args.reps is None else args.reps
     check_campaign_inputs(args.method, noise_deg, reps, args.workers)
-    problem = extremal_configurations(cfg.geometry, cfg.camera)
+    design = None
+    if args.design is not None or args.configurations is not None:
+        from legvision.analysis.calibration_design import designed_problem
+
+        problem, design = designed_problem(cfg.geometry, cfg.camera, args.design, args.configurations, args.candidates, seed, noise_deg)
+    else:
+        problem = extremal_configurations(cfg.geometry, cfg.camera)
     result = run_campaign(problem, args.method, noise_deg, reps, seed, out_dir=args.out,
                           workers=args.workers, dask_scheduler=args.dask_scheduler,
                           progress=not args.quiet, config_raw=cfg.as_dict(),
@@ -77,7 +97,41 @@ def run(args) -> int:
                      extra={"repetition": 0, "path": args.path, "configurations": list(problem.labels),
                             "seed_rule": "numpy.random.default_rng(SeedSequence([seed, repetition]).generate_state(1, uint64)[0])"},
                      cfg=cfg)
+    if design is not None:
+        from legvision.models.io import write_json_atomic
+
+        result.summary["design"] = design
+        write_json_atomic(f"{args.out}/summary.json", result.summary)
     _report(args, result.summary, problem)
+    return 0
+
+
+def run_design_curve(args, cfg, seed: int, noise_deg: float) -> int:
+    """--design-curve: accuracy against the number of configurations for every design criterion."""
+    from pathlib import Path
+
+    from legvision.analysis.calibration_design import candidate_problem, design_curve, plot_design_curve
+    from legvision.analysis.campaign import check_campaign_inputs
+    from legvision.models.io import to_json_text, write_json_atomic
+
+    reps = 100 if args.reps is None else args.reps
+    check_campaign_inputs("linear", noise_deg, reps, args.workers)
+    problem = candidate_problem(cfg.geometry, cfg.camera, args.candidates)
+    counts = [c for c in (8, 12, 16, 24, 32, 48, 64) if c <= problem.n]
+    say = None if args.quiet else (lambda msg: sys.stderr.write(f"calibrate --design-curve: {msg}\n"))
+    curve = design_curve(problem, counts, noise_deg, reps, seed, progress=say)
+    curve["candidates"] = args.candidates
+    out = Path(args.out)
+    write_json_atomic(out / "design_curve.json", curve)
+    plot_design_curve(curve, out / "design_curve.png")
+    if args.json:
+        print(to_json_text(curve), end="")
+    else:
+        print(f"{'criterion':>10} {'N':>3} {'median mm':>10} {'RMS mm':>8} {'CRLB RMS mm':>12}")
+        for r in curve["rows"]:
+            print(f"{r['criterion']:>10} {r['configurations']:>3} {r['median_point_error_mm']:>10.3f} "
+                  f"{r['rms_point_error_mm']:>8.3f} {r['crlb_rms_point_error_mm']:>12.3f}")
+        print(f"wrote {out / 'design_curve.json'} and {out / 'design_curve.png'}")
     return 0
 
 
@@ -95,6 +149,10 @@ def _report(args, s: dict, problem) -> None:
                   "(eq. 39 per leg: a hidden leg leaves the others)")
         print(f"  median point error {s['median_point_error_mm']:.3f} mm, RMS {s['rms_point_error_mm']:.3f} mm "
               f"(CRLB {s['crlb_rms_point_error_mm']:.3f} mm)")
+        if "design" in s:
+            d = s["design"]
+            print(f"  design {d['criterion']}: {d['configurations']} of {d['n_candidates']} {d['candidates']} candidates "
+                  f"(CRLB RMS {d['crlb_rms_point_error_mm']:.3f} mm; all candidates {d['all_candidates_crlb_rms_point_error_mm']:.3f} mm)")
         print(f"  largest component error: median over repetitions {s['median_max_component_error_mm']:.3f} mm, "
               f"worst {s['worst_component_error_mm']:.3f} mm")
         if args.camera == "rendered":

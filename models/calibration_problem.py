@@ -98,8 +98,13 @@ def extremal_configurations(geometry: HexapodGeometry, camera: CameraModel) -> C
     configurations with at least two distinct directions (eq. 39's uniqueness condition:
     rank 3 of its stacked edges), else CalibrationError naming the leg.
     """
+    return configurations_from_leg_lengths(geometry, camera, extremal_leg_lengths(geometry))
+
+
+def configurations_from_leg_lengths(geometry: HexapodGeometry, camera: CameraModel, labelled_q) -> CalibrationProblem:
+    """The problem of extremal_configurations for any [(label, leg lengths (6,))]: FK, visibility, eq. (39) check."""
     poses, qs, labels, skipped, edges, visible = [], [], [], [], [], []
-    for label, q in extremal_leg_lengths(geometry):
+    for label, q in labelled_q:
         try:
             X = assemble(geometry, q)
         except KinematicsError as exc:
