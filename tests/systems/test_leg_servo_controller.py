@@ -8,9 +8,11 @@ from legvision.models.vision_kinematics import adaptive_gain, platform_twist_fro
 from legvision.systems.desired_leg_directions import desired_leg_directions
 from legvision.systems.leg_servo_controller import (
     STATUS_OK,
+    STATUS_SINGULAR,
     STATUS_TOO_FEW_LEGS,
     LegServoController,
     check_leg_selection,
+    servo_step,
 )
 from tests.systems.conftest import near_goal_pose, set_vector_inputs
 
@@ -149,3 +151,48 @@ def test_leg_selection_needs_three_distinct_legs(cfg):
             check_leg_selection(bad)
     with pytest.raises(ConfigError):
         LegServoController(p_CA(cfg), cfg.geometry, legs=[0, 1])
+
+
+def test_a_leg_invalid_twice_keeps_its_last_valid_direction_not_the_raw_sample(cfg):
+    """Two invalid samples in a row: the second must still use the direction of the last *valid* sample."""
+    X = near_goal_pose(cfg, 0.5)
+    ctrl, context, _, u_d = run_once(cfg, X)
+    u_C, q = camera_view(cfg, X)
+    garbage = u_C.copy()
+    garbage[1] = [1.0, 0.0, 0.0]
+    valid = np.array([1, 0, 1, 1, 1, 1.0])
+    update(ctrl, context, garbage, valid, u_d, q)
+    out = update(ctrl, context, garbage, valid, u_d, q)
+    q_rate = central_difference(lambda P: inverse_kinematics(cfg.geometry, P)[0], cfg, X, out["camera_twist"])
+    np.testing.assert_allclose(out["leg_velocity_command"], q_rate, atol=1e-8)
+
+
+def test_a_leg_never_seen_moves_along_its_desired_direction(cfg):
+    """Before any valid sample of a leg, D_inv (eq. 13) uses its desired direction u_d: the commanded rate of that
+    leg is -u_d^T V - (A x u_d)^T Omega for the commanded twist, computed here from the twist itself."""
+    X = near_goal_pose(cfg, 0.5)
+    ctrl = LegServoController(p_CA(cfg), cfg.geometry, 1.0, range(6), True, rate_hz=50.0)
+    context = ctrl.CreateDefaultContext()
+    u_C, q = camera_view(cfg, X)
+    u_d = desired_leg_directions(cfg.geometry, cfg.camera, cfg.goal_pose())
+    out = update(ctrl, context, u_C, np.array([1, 1, 1, 1, 1, 0.0]), u_d, q)
+    V, W = out["camera_twist"][:3], out["camera_twist"][3:]
+    A5, d5 = p_CA(cfg)[5], u_d[5]
+    assert np.linalg.norm(out["camera_twist"]) > 1e-4
+    assert out["leg_velocity_command"][5] == pytest.approx(-(d5 @ V) - np.cross(A5, d5) @ W, abs=1e-12)
+    assert abs(out["leg_velocity_command"][5]) > 1e-5  # the formula above is not trivially zero
+
+
+def test_singular_interaction_matrix_stops_with_a_status_not_a_crash(cfg):
+    """Three servoed legs whose rows of N^T (eq. 29) coincide make it rank-deficient: zero command, STATUS_SINGULAR."""
+    X = near_goal_pose(cfg, 0.5)
+    u_C, q = camera_view(cfg, X)
+    u_d = desired_leg_directions(cfg.geometry, cfg.camera, cfg.goal_pose())
+    same_A = np.repeat(p_CA(cfg)[:1], 6, axis=0)  # six legs through one base point with one direction
+    u_same, ud_same, q_same = np.repeat(u_C[:1], 6, axis=0), np.repeat(u_d[:1], 6, axis=0), np.full(6, q[0])
+    step = servo_step(u_same, ud_same, q_same, same_A, np.ones(6, dtype=bool), GainSchedule(1.0))
+    assert step.status == STATUS_SINGULAR and np.all(step.q_dot == 0) and np.all(step.tau_c == 0)
+    ctrl = LegServoController(same_A, cfg.geometry, 1.0, (0, 1, 2), True, rate_hz=50.0)
+    context = ctrl.CreateDefaultContext()
+    out = update(ctrl, context, u_same, np.ones(6), ud_same, q_same)
+    assert out["servo_status"][0] == STATUS_SINGULAR and np.all(out["leg_velocity_command"] == 0)
