@@ -68,3 +68,24 @@ def test_pixel_noise_keeps_the_edges_within_a_twentieth_of_a_degree(cfg, frame):
     assert len(errors) >= 8
     # Measured mean 0.023 deg (max 0.047) at sigma = 25 grey levels with the robust fit; 2x margin.
     assert errors.mean() < 0.045
+
+
+def test_an_image_of_the_wrong_size_is_refused_by_name(cfg, frame):
+    """The tracker accepts the full image or its requested region of interest, nothing else."""
+    from pydrake.common.value import Value
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantValueSource
+    from pydrake.systems.sensors import ImageRgba8U
+
+    from legvision.systems.leg_edge_tracker import LegEdgeTracker
+
+    scene, X, _ = frame
+    builder = DiagramBuilder()
+    tracker = builder.AddSystem(LegEdgeTracker(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length),
+                                               15.0, X))
+    source = builder.AddSystem(ConstantValueSource(Value(ImageRgba8U(cfg.camera.width // 2, 7))))
+    builder.Connect(source.get_output_port(), tracker.get_input_port(0))
+    simulator = Simulator(builder.Build())
+    with pytest.raises(Exception, match=r"512x7 image is neither the full image nor the requested region"):
+        simulator.AdvanceTo(0.1)
