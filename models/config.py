@@ -144,6 +144,25 @@ class TrajectoryConfig:
 
 
 @dataclass(frozen=True)
+class TargetConfig:
+    """The target on the platform for end-effector visual servoing (legvision compare, docs/compare.md)."""
+
+    points: tuple[float, ...] = _field(
+        (0.05, -0.04, 0.04, 0.05, 0.04, 0.04, 0.05, 0.04, 0.12, 0.05, -0.04, 0.12),
+        "target points in the platform frame E, x y z of each in turn, m (at least four; default: an 8 cm square "
+        "standing on the platform, facing the camera)")
+
+
+@dataclass(frozen=True)
+class PlatformCameraConfig:
+    """The camera welded to the platform, looking down at the legs (eq. 6-9; legvision compare)."""
+
+    offset: tuple[float, float, float] = _field((0.0, 0.0, 0.25), "optical centre in the platform frame E, m "
+                                                "(the optical axis points down, along -z_E)", length=3)
+    focal_px: float = _field(220.0, "focal length in pixels (a wide lens: the legs spread below it)", positive=True)
+
+
+@dataclass(frozen=True)
 class SimulationConfig:
     """The Drake MultibodyPlant settings (a MultibodyPlantConfig, as in Drake's hardware_sim example)."""
 
@@ -167,6 +186,8 @@ class Settings:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    platform_camera: PlatformCameraConfig = field(default_factory=PlatformCameraConfig)
 
 
 # --- reading values against the schema -------------------------------------------------------------------
@@ -358,6 +379,14 @@ class Config:
     @property
     def simulation(self) -> SimulationConfig:
         return self.settings.simulation
+
+    @property
+    def target(self) -> TargetConfig:
+        return self.settings.target
+
+    @property
+    def platform_camera(self) -> PlatformCameraConfig:
+        return self.settings.platform_camera
 
     @property
     def noise_deg(self) -> float:
