@@ -24,6 +24,7 @@ COMMANDS = [
     ("calibrate-mechanism", "legvision.cli.calibrate_mechanism"),
     ("image-noise", "legvision.cli.image_noise"),
     ("bench", "legvision.cli.bench"),
+    ("compare", "legvision.cli.compare"),
 ]
 
 

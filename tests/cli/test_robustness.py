@@ -150,6 +150,13 @@ CASES = [
     "simulate --camera bogus --out @o",
     "simulate --out @afile",
     "simulate --out /proc/legvision/x",
+    # compare
+    "compare --controllers leg_servo,bogus --out @o",
+    "compare --noise-deg -1 --out @o",
+    "compare --model-error-mm a,b --out @o",
+    "compare --duration 0 --out @o",
+    "compare --seed -1 --out @o",
+    "compare --out @afile",
     # calibrate
     "calibrate --method bogus --out @o",
     "calibrate --path bogus --out @o",

@@ -1,0 +1,214 @@
+"""`legvision compare`: the leg-direction servo against what a user would pick instead (issue 14, docs/compare.md).
+
+Every controller runs from the same start to the same goal with the same noise amplitude and seed,
+under the same sweeps: image noise (the Section VI-A amplitude, on leg edges or target bearings) and
+model error (each point of the controller's model moved by the same distance along a fixed random
+direction: ^cA_i for the leg servo, ^cA_i and ^eB_i for joint-space control, the target points with
+^cA_i and ^eB_i for PBVS, ^eB_i for the platform camera). The statistics are computed here from the
+logged platform poses and commands.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from legvision.diagrams.closed_loop import run_and_log, scenario_poses
+from legvision.diagrams.compare_loop import (
+    CONTROLLERS,
+    ControllerModel,
+    build_compared_loop,
+    check_compared_scenario,
+    check_controller,
+    true_model,
+)
+from legvision.models.errors import ConfigError
+from legvision.models.io import save_figure_atomic
+from legvision.models.so3 import rotation_angle_between
+
+# The tail statistics use the last TAIL_FRACTION of the samples.
+TAIL_FRACTION = 0.2
+# Converged: position within CONVERGED_MM and orientation within CONVERGED_DEG of the goal from then on.
+CONVERGED_MM = 1.0
+CONVERGED_DEG = 0.1
+# Which parts of its model each controller holds (and that the model-error sweep moves).
+MODEL_PARTS = {"leg_servo": ("p_CA",), "joint_space": ("p_CA", "p_EB"), "pbvs": ("p_ET", "p_CA", "p_EB"),
+               "eye_in_hand": ("p_EB",)}
+FULL_SWEEP = {"noise_deg": (0.02, 0.05, 0.1), "model_error_mm": (1.0, 2.0, 5.0)}
+QUICK_SWEEP = {"noise_deg": (0.05,), "model_error_mm": (2.0,)}
+
+
+@dataclass(frozen=True)
+class ErrorSetting:
+    """One column of the sweep: image noise amplitude (deg) and model error (mm)."""
+
+    noise_deg: float
+    model_error_mm: float
+
+
+def error_settings(noise_deg, model_error_mm) -> list[ErrorSetting]:
+    """The nominal setting (no noise, exact model), then each noise level alone, then each model error alone."""
+    for value, flag in [(v, "--noise-deg") for v in noise_deg] + [(v, "--model-error-mm") for v in model_error_mm]:
+        if not (np.isfinite(value) and value >= 0):
+            raise ConfigError(f"{flag}: expected non-negative numbers, got {value}")
+    return ([ErrorSetting(0.0, 0.0)] + [ErrorSetting(float(n), 0.0) for n in noise_deg if n > 0]
+            + [ErrorSetting(0.0, float(e)) for e in model_error_mm if e > 0])
+
+
+def parse_controllers(text: str | None) -> list[str]:
+    """'leg_servo,pbvs' -> ['leg_servo', 'pbvs'] (default: all four); ConfigError naming an unknown one."""
+    if text is None:
+        return list(CONTROLLERS)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise ConfigError("--controllers: expected a comma-separated list such as leg_servo,pbvs")
+    return [check_controller(n) for n in dict.fromkeys(names)]
+
+
+def perturbed_model(cfg, name: str, error_m: float, seed: int) -> ControllerModel:
+    """The true model with each point of `name`'s parts (MODEL_PARTS) moved by error_m along a random unit direction.
+
+    The directions depend only on the seed, so every size and controller moves the same points the same way.
+    """
+    model = true_model(cfg)
+    rng = np.random.default_rng([seed, 14])
+    moved = {}
+    for part in ("p_CA", "p_EB", "p_ET"):
+        points = getattr(model, part)
+        d = rng.normal(size=points.shape)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        moved[part] = points + error_m * d if part in MODEL_PARTS[name] else points
+    return ControllerModel(**moved)
+
+
+def convergence_time(times: np.ndarray, position_mm: np.ndarray, orientation_deg: np.ndarray) -> float | None:
+    """First time from which the error stays within CONVERGED_MM and CONVERGED_DEG; None if it never does."""
+    inside = (position_mm < CONVERGED_MM) & (orientation_deg < CONVERGED_DEG)
+    outside = np.nonzero(~inside)[0]
+    if outside.size == 0:
+        return float(times[0])
+    k = int(outside[-1]) + 1
+    return float(times[k]) if k < len(times) else None
+
+
+def run_statistics(times, poses, goal, q_dot, constraint_violation) -> dict:
+    """Final, tail (last TAIL_FRACTION) and peak statistics of one run, from its logged signals."""
+    position_mm = np.array([1e3 * np.linalg.norm(X.p - goal.p) for X in poses])
+    orientation_deg = np.array([np.rad2deg(rotation_angle_between(X.R, goal.R)) for X in poses])
+    tail = slice(int(np.floor((1.0 - TAIL_FRACTION) * len(times))), None)
+    return {
+        "final_position_error_mm": float(position_mm[-1]),
+        "final_orientation_error_deg": float(orientation_deg[-1]),
+        "tail_mean_position_error_mm": float(position_mm[tail].mean()),
+        "tail_max_position_error_mm": float(position_mm[tail].max()),
+        "tail_mean_orientation_error_deg": float(orientation_deg[tail].mean()),
+        "tail_max_orientation_error_deg": float(orientation_deg[tail].max()),
+        "convergence_time_s": convergence_time(times, position_mm, orientation_deg),
+        "peak_leg_speed_m_s": float(np.max(np.abs(q_dot))),
+        "constraint_violation_max_um": float(1e6 * np.max(constraint_violation)),
+    }, position_mm, orientation_deg
+
+
+def run_controller(cfg, name: str, setting: ErrorSetting, seed: int) -> tuple[dict, dict]:
+    """One run of controller `name` under `setting`: (row, series) with the series of errors against time."""
+    run_cfg = cfg.with_overrides([("noise", "amplitude_deg", setting.noise_deg), ("noise", "seed", seed)])
+    start, goal = scenario_poses(run_cfg)
+    model = perturbed_model(run_cfg, name, 1e-3 * setting.model_error_mm, seed)
+    check_compared_scenario(run_cfg, name, start, goal, model)
+    loop = build_compared_loop(run_cfg, name, goal, start, model)
+    run = run_and_log(loop, start, run_cfg.scenario.duration)
+    stats, position_mm, orientation_deg = run_statistics(run.times, run.platform_poses, goal,
+                                                         run.signals["leg_velocity_command"],
+                                                         run.signals["constraint_violation"])
+    status = run.signals["servo_status"][:, 0]
+    row = {"controller": name, "noise_deg": setting.noise_deg, "model_error_mm": setting.model_error_mm, **stats,
+           "stopped_samples": int(np.count_nonzero(status != 0.0)), "wall_time_s": run.wall_time_s}
+    return row, {"times": run.times, "position_error_mm": position_mm, "orientation_error_deg": orientation_deg}
+
+
+def compare(cfg, controllers, settings: list[ErrorSetting], seed: int, progress: bool = False) -> tuple[dict, dict]:
+    """Every controller under every setting: ({rows, ...}, series keyed by (controller, setting))."""
+    for name in controllers:  # every bad scenario before the first run
+        check_compared_scenario(cfg, name, *scenario_poses(cfg), true_model(cfg))
+    rows, series = [], {}
+    total, done = len(controllers) * len(settings), 0
+    for setting in settings:
+        for name in controllers:
+            row, s = run_controller(cfg, name, setting, seed)
+            rows.append(row)
+            series[(name, setting)] = s
+            done += 1
+            if progress:
+                sys.stderr.write(f"\rcompare: {done}/{total} runs")
+                sys.stderr.flush()
+    if progress:
+        sys.stderr.write("\n")
+    result = {"rows": rows, "controllers": list(controllers), "seed": seed, "duration_s": cfg.scenario.duration,
+              "gain": cfg.controller.gain, "tail_fraction": TAIL_FRACTION,
+              "converged_within": {"position_mm": CONVERGED_MM, "orientation_deg": CONVERGED_DEG},
+              "model_parts": {n: list(MODEL_PARTS[n]) for n in controllers}, "config": cfg.source}
+    return result, series
+
+
+def table_text(result: dict) -> str:
+    """The comparison table, one line per controller and setting."""
+    head = (f"{'controller':12} {'noise':>6} {'model':>6} {'final mm':>9} {'final deg':>9} {'tail mm':>9} "
+            f"{'tail max':>9} {'conv s':>6} {'peak m/s':>8}")
+    lines = [head, "-" * len(head)]
+    for r in result["rows"]:
+        conv = "-" if r["convergence_time_s"] is None else f"{r['convergence_time_s']:.2f}"
+        lines.append(f"{r['controller']:12} {r['noise_deg']:6.3f} {r['model_error_mm']:6.1f} "
+                     f"{r['final_position_error_mm']:9.4f} {r['final_orientation_error_deg']:9.4f} "
+                     f"{r['tail_mean_position_error_mm']:9.4f} {r['tail_max_position_error_mm']:9.4f} "
+                     f"{conv:>6} {r['peak_leg_speed_m_s']:8.3f}")
+    lines.append(f"(noise: deg, Section VI-A; model: mm moved per model point; tail: last {int(100 * TAIL_FRACTION)} % of "
+                 f"{result['duration_s']:g} s; conv: within {CONVERGED_MM} mm and {CONVERGED_DEG} deg from then on)")
+    return "\n".join(lines)
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figures(result: dict, series: dict, out) -> list[str]:
+    """compare_sweeps.png (tail mean error against noise and against model error) and compare_errors.png (errors against time)."""
+    plt = _pyplot()
+    names = result["controllers"]
+    rows = result["rows"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, key, label in ((axes[0], "noise_deg", "image noise (deg)"), (axes[1], "model_error_mm", "model error (mm)")):
+        for name in names:
+            pts = sorted((r[key], r["tail_mean_position_error_mm"]) for r in rows if r["controller"] == name
+                         and r["noise_deg" if key == "model_error_mm" else "model_error_mm"] == 0.0)
+            if len(pts) > 1:
+                ax.semilogy([p[0] for p in pts], [max(p[1], 1e-6) for p in pts], "o-", label=name)
+        ax.set_xlabel(label)
+        ax.set_ylabel("tail mean position error (mm)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    files = [save_figure_atomic(fig, f"{out}/compare_sweeps.png").name]
+    plt.close(fig)
+    worst_model = max((s for _, s in series), key=lambda s: (s.model_error_mm, -s.noise_deg))
+    shown = [ErrorSetting(0.0, 0.0)] + ([worst_model] if worst_model.model_error_mm > 0 else [])
+    fig, axes = plt.subplots(1, len(shown), figsize=(5 * len(shown), 4), squeeze=False)
+    for ax, setting in zip(axes[0], shown):
+        for name in names:
+            s = series.get((name, setting))
+            if s is not None:
+                ax.semilogy(s["times"], np.maximum(s["position_error_mm"], 1e-6), label=name)
+        ax.set_title(f"noise {setting.noise_deg:g} deg, model error {setting.model_error_mm:g} mm")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("platform position error (mm)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    files.append(save_figure_atomic(fig, f"{out}/compare_errors.png").name)
+    plt.close(fig)
+    return files
