@@ -4,8 +4,8 @@ Every controller runs from the same start to the same goal with the same noise a
 under the same sweeps: image noise (the Section VI-A amplitude, on leg edges or target bearings) and
 model error (each point of the controller's model moved by the same distance along a fixed random
 direction: ^cA_i for the leg servo, ^cA_i and ^eB_i for joint-space control, the target points with
-^cA_i and ^eB_i for PBVS, ^eB_i for the platform camera). The statistics are computed here from the
-logged platform poses and commands.
+^cA_i and ^eB_i for PBVS, ^eB_i for the platform camera). The statistics are computed from the logged
+platform poses and commands (the tail as in summary.json: diagrams.closed_loop.tail_errors).
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from legvision.diagrams.closed_loop import run_and_log, scenario_poses
+from legvision.diagrams.closed_loop import TAIL_FRACTION, run_and_log, scenario_poses, tail_errors
 from legvision.diagrams.compare_loop import (
     CONTROLLERS,
     ControllerModel,
@@ -27,8 +27,6 @@ from legvision.models.errors import ConfigError
 from legvision.models.io import save_figure_atomic
 from legvision.models.so3 import rotation_angle_between
 
-# The tail statistics use the last TAIL_FRACTION of the samples.
-TAIL_FRACTION = 0.2
 # Converged: position within CONVERGED_MM and orientation within CONVERGED_DEG of the goal from then on.
 CONVERGED_MM = 1.0
 CONVERGED_DEG = 0.1
@@ -93,17 +91,13 @@ def convergence_time(times: np.ndarray, position_mm: np.ndarray, orientation_deg
 
 
 def run_statistics(times, poses, goal, q_dot, constraint_violation) -> dict:
-    """Final, tail (last TAIL_FRACTION) and peak statistics of one run, from its logged signals."""
+    """Final, tail (closed_loop.tail_errors: the last TAIL_FRACTION of the run) and peak statistics, from the logged signals."""
     position_mm = np.array([1e3 * np.linalg.norm(X.p - goal.p) for X in poses])
     orientation_deg = np.array([np.rad2deg(rotation_angle_between(X.R, goal.R)) for X in poses])
-    tail = slice(int(np.floor((1.0 - TAIL_FRACTION) * len(times))), None)
     return {
         "final_position_error_mm": float(position_mm[-1]),
         "final_orientation_error_deg": float(orientation_deg[-1]),
-        "tail_mean_position_error_mm": float(position_mm[tail].mean()),
-        "tail_max_position_error_mm": float(position_mm[tail].max()),
-        "tail_mean_orientation_error_deg": float(orientation_deg[tail].mean()),
-        "tail_max_orientation_error_deg": float(orientation_deg[tail].max()),
+        **tail_errors(times, poses, goal),
         "convergence_time_s": convergence_time(times, position_mm, orientation_deg),
         "peak_leg_speed_m_s": float(np.max(np.abs(q_dot))),
         "constraint_violation_max_um": float(1e6 * np.max(constraint_violation)),

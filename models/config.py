@@ -148,9 +148,10 @@ class TargetConfig:
     """The target on the platform for end-effector visual servoing (legvision compare, docs/compare.md)."""
 
     points: tuple[float, ...] = _field(
-        (0.05, -0.04, 0.04, 0.05, 0.04, 0.04, 0.05, 0.04, 0.12, 0.05, -0.04, 0.12),
-        "target points in the platform frame E, x y z of each in turn, m (at least four; default: an 8 cm square "
-        "standing on the platform, facing the camera)")
+        (0.05, -0.06, 0.03, 0.05, 0.06, 0.03, 0.05, 0.06, 0.15, 0.05, -0.06, 0.15, 0.15, -0.06, 0.03, 0.15, 0.06, 0.03),
+        "target points in the platform frame E, x y z of each in turn, m (at least four; default: the corners of a "
+        "12 cm square standing on the platform, facing the camera, and two points in front of it: not coplanar, "
+        "so PnP has one solution, docs/compare.md)")
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from legvision.models.camera import CameraModel
 from legvision.models.errors import ConfigError, KinematicsError, VisibilityError
 from legvision.models.noise import perturb_unit_vectors
 from legvision.models.pose import Pose
-from legvision.models.so3 import rotation_from_rotvec
+from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
 
 MIN_TARGET_POINTS = 4
 
@@ -60,15 +60,23 @@ def check_target_visible(camera: CameraModel, X_WE: Pose, p_ET: np.ndarray, wher
                               "(outside the image or behind the camera; check target.points)")
 
 
-def target_pose(pixels: np.ndarray, p_ET: np.ndarray, camera: CameraModel) -> Pose:
-    """X_CE from the pixels of the target points (n >= 4) and their model p_ET: SQPnP, then Levenberg-Marquardt."""
+def target_pose(pixels: np.ndarray, p_ET: np.ndarray, camera: CameraModel, guess: Pose | None = None) -> Pose:
+    """X_CE from the pixels of the target points (n >= 4) and their model p_ET.
+
+    Without `guess`: SQPnP (the global minimum of the reprojection error), then Levenberg-Marquardt.
+    With `guess` (the previous sample's pose, as a tracker does): Levenberg-Marquardt from it, so the
+    estimate stays on the same branch when two poses explain the image almost equally well.
+    """
     obj = np.ascontiguousarray(p_ET, dtype=np.float64).reshape(-1, 1, 3)
     img = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
     if len(obj) < MIN_TARGET_POINTS:
         raise KinematicsError(f"PnP needs at least {MIN_TARGET_POINTS} points, got {len(obj)}")
-    ok, rvec, tvec = cv2.solvePnP(obj, img, camera.K, None, flags=cv2.SOLVEPNP_SQPNP)
-    if not ok:
-        raise KinematicsError("solvePnP found no pose for the target")
+    if guess is None:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, camera.K, None, flags=cv2.SOLVEPNP_SQPNP)
+        if not ok:
+            raise KinematicsError("solvePnP found no pose for the target")
+    else:
+        rvec, tvec = rotvec_from_rotation(guess.R).reshape(3, 1), guess.p.reshape(3, 1).copy()
     rvec, tvec = cv2.solvePnPRefineLM(obj, img, camera.K, None, rvec, tvec,
                                       (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-12))
     return Pose(rotation_from_rotvec(rvec.reshape(3)), tvec.reshape(3))

@@ -14,7 +14,7 @@ from legvision.models.camera import CameraModel
 from legvision.models.errors import KinematicsError
 from legvision.models.hexapod import inverse_jacobian_about
 from legvision.models.pose import Pose
-from legvision.models.so3 import rotvec_from_rotation
+from legvision.models.so3 import rotation_from_rotvec, rotvec_from_rotation
 from legvision.models.target import MIN_TARGET_POINTS, target_pose
 from legvision.systems.sampled_controller import STATUS_OK, STATUS_SINGULAR, STATUS_STOPPED, SampledController
 
@@ -41,8 +41,8 @@ class PbvsController(SampledController):
         gain, rate_hz, latency_s: as `LegServoController`.
 
     Inputs `target_pixels` (2n), `target_visibility` (n). Outputs `leg_velocity_command`, `servo_status`
-    and `estimated_pose` (6: E's origin in C and rotation vector of R_CE). Fewer than four visible
-    points, or a failed PnP, stop the robot.
+    and `estimated_pose` (6: E's origin in C and rotation vector of R_CE; PnP starts from it at the next
+    sample, zeros = none yet). Fewer than four visible points, or a failed PnP, stop the robot.
     """
 
     def __init__(self, camera: CameraModel, p_ET, p_CA, p_EB, X_CE_goal: Pose, gain: float = 1.0,
@@ -63,8 +63,10 @@ class PbvsController(SampledController):
         if used < MIN_TARGET_POINTS:
             return zero, STATUS_STOPPED, used, {"estimated_pose": zero}
         pixels = self._pixels.Eval(context).reshape(-1, 2)
+        last = context.get_discrete_state(self._indices["estimated_pose"]).get_value()
+        guess = Pose(rotation_from_rotvec(last[3:]), last[:3]) if last.any() else None
         try:
-            X = target_pose(pixels[visible], self._p_ET[visible], self._camera)
+            X = target_pose(pixels[visible], self._p_ET[visible], self._camera, guess)
         except KinematicsError:
             return zero, STATUS_SINGULAR, used, {"estimated_pose": zero}
         q_dot = pbvs_leg_velocities(X, pbvs_platform_twist(X, self._goal, self.gain), self._p_CA, self._p_EB)

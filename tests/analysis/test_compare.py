@@ -46,7 +46,7 @@ def test_statistics_of_a_known_decay():
     stats, position_mm, _ = run_statistics(times, poses, goal, q_dot, np.zeros_like(times))
     np.testing.assert_allclose(position_mm, 100.0 * np.exp(-times), rtol=1e-12)
     assert stats["final_position_error_mm"] == pytest.approx(100.0 * np.exp(-10.0))
-    assert stats["tail_max_position_error_mm"] == pytest.approx(100.0 * np.exp(-8.0))  # last 20 %: t >= 8
+    assert stats["tail_max_position_error_mm"] == pytest.approx(100.0 * np.exp(-7.0))  # last 30 %: t >= 7
     assert stats["peak_leg_speed_m_s"] == pytest.approx(0.05)
     # Within 1 mm from t = ln(100) = 4.6 s on: the first sample after that.
     assert stats["convergence_time_s"] == pytest.approx(4.7)

@@ -9,7 +9,7 @@ from legvision.models.target import check_target_visible, observe_target, target
 
 
 def test_target_points_need_four_finite_non_collinear_triples(cfg):
-    assert target_points(cfg.target.points).shape == (4, 3)
+    assert target_points(cfg.target.points).shape == (6, 3)
     with pytest.raises(ConfigError, match="at least 4"):
         target_points([0.0, 0.0, 0.1] * 3)
     with pytest.raises(ConfigError, match="triples"):

@@ -52,9 +52,9 @@ def test_pbvs_stops_when_the_target_is_hidden(cfg):
     ctrl = PbvsController(cfg.camera, p_ET, cfg.p_CA_true, cfg.geometry.p_EB, goal)
     context = ctrl.CreateDefaultContext()
     pixels, _ = observe_target(cfg.camera, X_WE, p_ET)
-    seen = _update(ctrl, context, target_pixels=pixels, target_visibility=np.ones(4))
+    seen = _update(ctrl, context, target_pixels=pixels, target_visibility=np.ones(len(p_ET)))
     assert seen["servo_status"][0] == STATUS_OK and np.abs(seen["leg_velocity_command"]).max() > 1e-3
-    hidden = _update(ctrl, context, target_pixels=pixels, target_visibility=[1, 1, 1, 0])
+    hidden = _update(ctrl, context, target_pixels=pixels, target_visibility=[1, 1, 1, 0, 0, 0])
     assert hidden["servo_status"][0] == STATUS_STOPPED and not hidden["leg_velocity_command"].any()
 
 
