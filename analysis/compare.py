@@ -24,8 +24,16 @@ from legvision.diagrams.compare_loop import (
     true_model,
 )
 from legvision.models.errors import ConfigError
+from legvision.models.eye_in_hand import (
+    eye_in_hand_error_interaction,
+    eye_in_hand_interaction,
+    eye_in_hand_inverse_jacobian,
+)
+from legvision.models.hexapod import inverse_kinematics
 from legvision.models.io import save_figure_atomic
+from legvision.models.pose import pose_between
 from legvision.models.so3 import rotation_angle_between
+from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
 
 # Converged: position within CONVERGED_MM and orientation within CONVERGED_DEG of the goal from then on.
 CONVERGED_MM = 1.0
@@ -104,6 +112,44 @@ def run_statistics(times, poses, goal, q_dot, constraint_violation) -> dict:
     }, position_mm, orientation_deg
 
 
+def pose_estimate_error(cfg, estimated_pose, poses) -> float | None:
+    """Mean distance (mm) between the pose sensor's E (joint_space: legs + encoders; pbvs: PnP) and the true one."""
+    if estimated_pose is None:
+        return None
+    seen = np.any(estimated_pose != 0.0, axis=1)
+    p_C = np.array([cfg.camera.X_CW.apply(X.p) for X in poses])
+    return float(1e3 * np.mean(np.linalg.norm(estimated_pose[seen, :3] - p_C[seen], axis=1))) if seen.any() else None
+
+
+def path_conditioning(cfg, samples: int = 21) -> dict:
+    """Smallest sigma_min / sigma_max along the straight start-goal path of the matrix each controller inverts.
+
+    leg_servo: N^T of the six legs (eq. 29) and of legs 0, 2, 4; eye_in_hand: N in E; pbvs and joint_space
+    invert nothing (eq. 5 maps the twist forward), so the robot's own D (eq. 5) is their limit.
+    """
+    g, camera = cfg.geometry, cfg.camera
+    start, goal = scenario_poses(cfg)
+    _, u_goal_W = inverse_kinematics(g, goal)
+    u_d_C, u_d_E = camera.X_CW.rotate(u_goal_W), goal.inverse().rotate(u_goal_W)
+    worst = {"robot_D": 1.0, "leg_servo_N": 1.0, "leg_servo_N_legs_0_2_4": 1.0, "eye_in_hand_N": 1.0}
+
+    def rcond(A):
+        s = np.linalg.svd(A, compute_uv=False)
+        return float(s[-1] / s[0])
+
+    for f in np.linspace(0.0, 1.0, samples):
+        X = pose_between(start, goal, f)
+        q, u_W = inverse_kinematics(g, X)
+        u_C, u_E = camera.X_CW.rotate(u_W), X.inverse().rotate(u_W)
+        M_T = interaction_matrices_M(u_C, cfg.p_CA_true, q)
+        N_T = interaction_matrices_N(M_T, u_d_C)
+        N_E = eye_in_hand_error_interaction(eye_in_hand_interaction(u_E, g.p_EB, q), u_d_E)
+        values = {"robot_D": rcond(eye_in_hand_inverse_jacobian(u_E, g.p_EB)), "leg_servo_N": rcond(stack_rows(N_T)),
+                  "leg_servo_N_legs_0_2_4": rcond(stack_rows(N_T[[0, 2, 4]])), "eye_in_hand_N": rcond(N_E.reshape(-1, 6))}
+        worst = {k: min(worst[k], v) for k, v in values.items()}
+    return worst
+
+
 def run_controller(cfg, name: str, setting: ErrorSetting, seed: int) -> tuple[dict, dict]:
     """One run of controller `name` under `setting`: (row, series) with the series of errors against time."""
     run_cfg = cfg.with_overrides([("noise", "amplitude_deg", setting.noise_deg), ("noise", "seed", seed)])
@@ -117,6 +163,7 @@ def run_controller(cfg, name: str, setting: ErrorSetting, seed: int) -> tuple[di
                                                          run.signals["constraint_violation"])
     status = run.signals["servo_status"][:, 0]
     row = {"controller": name, "noise_deg": setting.noise_deg, "model_error_mm": setting.model_error_mm, **stats,
+           "pose_estimate_error_mm": pose_estimate_error(run_cfg, run.signals.get("estimated_pose"), run.platform_poses),
            "stopped_samples": int(np.count_nonzero(status != 0.0)), "wall_time_s": run.wall_time_s}
     return row, {"times": run.times, "position_error_mm": position_mm, "orientation_error_deg": orientation_deg}
 
@@ -138,7 +185,7 @@ def compare(cfg, controllers, settings: list[ErrorSetting], seed: int, progress:
                 sys.stderr.flush()
     if progress:
         sys.stderr.write("\n")
-    result = {"rows": rows, "controllers": list(controllers), "seed": seed, "duration_s": cfg.scenario.duration,
+    result = {"rows": rows, "path_conditioning": path_conditioning(cfg), "controllers": list(controllers), "seed": seed, "duration_s": cfg.scenario.duration,
               "gain": cfg.controller.gain, "tail_fraction": TAIL_FRACTION,
               "converged_within": {"position_mm": CONVERGED_MM, "orientation_deg": CONVERGED_DEG},
               "model_parts": {n: list(MODEL_PARTS[n]) for n in controllers}, "config": cfg.source}

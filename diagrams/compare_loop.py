@@ -110,7 +110,8 @@ def build_compared_loop(cfg, name: str, goal: Pose, start: Pose, model: Controll
         cam = _add_leg_camera(builder, cfg, hexapod)
         estimator = _add_estimator(builder, cfg, cfg.camera, cam)
         q_goal, u_goal = inverse_kinematics(g, goal)
-        X_CE_goal = platform_pose_from_legs(cfg.camera.X_CW.rotate(u_goal), q_goal, model.p_CA, model.p_EB)
+        seen = observe_legs(g, cfg.camera, goal).visible  # the legs the camera sees at the goal
+        X_CE_goal = platform_pose_from_legs(cfg.camera.X_CW.rotate(u_goal), q_goal, model.p_CA, model.p_EB, seen)
         controller = JointSpaceController(joint_targets(X_CE_goal, model.p_CA, model.p_EB), model.p_CA, model.p_EB,
                                           gain, rate, latency)
         controller = builder.AddNamedSystem("joint_space_controller", controller)

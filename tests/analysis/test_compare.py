@@ -8,12 +8,15 @@ from legvision.analysis.compare import (
     convergence_time,
     error_settings,
     parse_controllers,
+    path_conditioning,
     perturbed_model,
     run_statistics,
 )
+from legvision.diagrams.closed_loop import scenario_poses
 from legvision.diagrams.compare_loop import CONTROLLERS, true_model
 from legvision.models.errors import ConfigError
-from legvision.models.pose import Pose
+from legvision.models.hexapod import inverse_jacobian_about, inverse_kinematics
+from legvision.models.pose import Pose, pose_between
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -51,3 +54,17 @@ def test_statistics_of_a_known_decay():
     # Within 1 mm from t = ln(100) = 4.6 s on: the first sample after that.
     assert stats["convergence_time_s"] == pytest.approx(4.7)
     assert convergence_time(times, np.full(101, 2.0), np.zeros(101)) is None
+
+
+def test_path_conditioning_of_the_robot_matches_eq5_in_the_base_frame(cfg):
+    """D's conditioning does not depend on the frame the twist is written in: eq. (8) in E = eq. (5) in W."""
+    start, goal = scenario_poses(cfg)
+    worst = 1.0
+    for f in np.linspace(0.0, 1.0, 21):
+        X = pose_between(start, goal, f)
+        _, u_W = inverse_kinematics(cfg.geometry, X)
+        s = np.linalg.svd(inverse_jacobian_about(u_W, X.apply(cfg.geometry.p_EB), X.p), compute_uv=False)
+        worst = min(worst, s[-1] / s[0])
+    conditioning = path_conditioning(cfg)
+    assert conditioning["robot_D"] == pytest.approx(worst, rel=1e-9)
+    assert all(0.0 < v <= 1.0 for v in conditioning.values())
