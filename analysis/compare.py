@@ -164,7 +164,8 @@ def run_controller(cfg, name: str, setting: ErrorSetting, seed: int) -> tuple[di
     status = run.signals["servo_status"][:, 0]
     row = {"controller": name, "noise_deg": setting.noise_deg, "model_error_mm": setting.model_error_mm, **stats,
            "pose_estimate_error_mm": pose_estimate_error(run_cfg, run.signals.get("estimated_pose"), run.platform_poses),
-           "stopped_samples": int(np.count_nonzero(status != 0.0)), "wall_time_s": run.wall_time_s}
+           "stopped_samples": int(np.count_nonzero(status != 0.0)),
+           "min_measurements_used": int(run.signals["servo_status"][:, 1].min()), "wall_time_s": run.wall_time_s}
     return row, {"times": run.times, "position_error_mm": position_mm, "orientation_error_deg": orientation_deg}
 
 
@@ -232,7 +233,8 @@ def save_figures(result: dict, series: dict, out) -> list[str]:
         ax.set_xlabel(label)
         ax.set_ylabel("tail mean position error (mm)")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+        if ax.lines:
+            ax.legend()
     fig.tight_layout()
     files = [save_figure_atomic(fig, f"{out}/compare_sweeps.png").name]
     plt.close(fig)

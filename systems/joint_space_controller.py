@@ -46,4 +46,4 @@ class JointSpaceController(SampledController):
                 pose = np.concatenate([X.p, rotvec_from_rotation(X.R)])
             except KinematicsError:
                 pass
-        return self.gain * (self._q_target - q), STATUS_OK, 6, {"estimated_pose": pose}
+        return self.gain * (self._q_target - q), STATUS_OK, int(valid.sum()), {"estimated_pose": pose}
