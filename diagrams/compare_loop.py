@@ -150,4 +150,5 @@ def build_compared_loop(cfg, name: str, goal: Pose, start: Pose, model: Controll
     builder.Connect(controller.GetOutputPort("leg_velocity_command"), hexapod.command_input)
     for port in ("leg_velocity_command", "servo_status") + extra:
         logged[port] = controller.GetOutputPort(port)
-    return ClosedLoopDiagram(builder.Build(), hexapod, None, rate, latency, logged)
+    return ClosedLoopDiagram(diagram=builder.Build(), hexapod=hexapod, desired=None, controller=controller, camera=None,
+                             rendered=None, structure=None, rate_hz=rate, latency_s=latency, logged=logged)
