@@ -20,6 +20,9 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--actuation", action="store_true",
                    help="also measure the leg actuation's tracking, ball-constraint violation and FK agreement (docs/plant.md)")
+    p.add_argument("--qp", action="store_true",
+                   help="also the closed loop with controller.law=qp (its real-time factor and QP solve time per update) "
+                        "and the Drake QP solvers compared, warm and cold started (docs/constrained_servo.md)")
     p.add_argument("--out", metavar="DIR", help="also write the results to DIR/bench.json")
 
 
@@ -81,6 +84,25 @@ def run(args) -> int:
     if args.actuation:
         sys.stderr.write("bench: actuation tracking (three bare-plant runs)\n")
         result["actuation"] = measure_actuation(cfg)
+    result["qp"] = None
+    if args.qp:
+        from legvision.analysis.constrained_servo import compare_qp_solvers
+
+        qp = None
+        qp_cfg = cfg.with_overrides([("scenario", "duration", duration), ("controller", "law", "qp")])
+        for k in range(args.repeat):
+            sys.stderr.write(f"bench: closed loop with the qp law, run {k + 1}/{args.repeat}\n")
+            q = simulate_closed_loop(qp_cfg).summary
+            if qp is None or q["wall_time_s"] < qp["wall_time_s"]:
+                qp = q
+        sys.stderr.write("bench: QP solvers on the states of one path\n")
+        result["qp"] = {"closed_loop_real_time_factor": qp["real_time_factor"],
+                        "closed_loop_wall_time_s": qp["wall_time_s"],
+                        "wall_time_ratio_to_classic": qp["wall_time_s"] / closed["wall_time_s"],
+                        "solver": qp["qp_solver"], "solve_time_ms_median": qp["qp_solve_time_ms_median"],
+                        "solve_time_ms_max": qp["qp_solve_time_ms_max"],
+                        "final_position_error_mm": qp["final_position_error_mm"],
+                        "solvers": compare_qp_solvers(cfg)}
     if args.out:
         write_json_atomic(f"{args.out}/bench.json", result)
     if args.json:
@@ -93,6 +115,14 @@ def run(args) -> int:
         print(f"per control step: camera {steps['camera_sample_ms']:.3f} ms + estimator {steps['direction_estimate_ms']:.3f} ms "
               f"+ controller {steps['servo_update_ms']:.3f} ms = {steps['control_step_ms']:.3f} ms; "
               f"closed-loop overhead over the bare plant {result['closed_loop_overhead_per_control_step_ms']:.3f} ms")
+        if result["qp"]:
+            q = result["qp"]
+            print(f"qp law: real-time factor {q['closed_loop_real_time_factor']:.1f} (wall time x{q['wall_time_ratio_to_classic']:.2f} "
+                  f"the classic law's); {q['solver']} {q['solve_time_ms_median']:.3f} ms median per update "
+                  f"(max {q['solve_time_ms_max']:.3f} ms)")
+            for name, v in q["solvers"].items():
+                print(f"  {name}: {v['solve_ms_median_with_update']:.3f} ms median, {v['iterations_median']:.0f} iterations, "
+                      f"leg speeds within {v['max_leg_speed_error_m_s']:.1e} m/s of scipy's bounded least squares")
         if rendered:
             t, r, k = rendered["render_plus_track_ms"], rendered["render_ms"], rendered["track_ms"]
             print(f"rendered camera ({rendered['frames']} frames, {100 * rendered['rendered_image_share_mean']:.0f} % of the "

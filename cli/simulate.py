@@ -33,6 +33,9 @@ def add_arguments(p):
     p.add_argument("--camera-rate", type=float, metavar="HZ", help="camera (and controller) rate (default: config camera.rate_hz = 50, or rendered_rate_hz = 15 with --camera rendered)")
     p.add_argument("--goal-translation", metavar="X,Y,Z", help="goal offset in the start platform frame, m (default: config, 0,0,0.1)")
     p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0)")
+    p.add_argument("--compare", metavar="SECTION.KEY=V1,V2", help="run once per value (e.g. controller.law=classic,qp or "
+                   "trajectory.feed_forward=true,false): each run's results in DIR/<value>/, their leg lengths against "
+                   "the stops in DIR/leg_lengths.png and the summaries side by side in DIR/compare.json (no Meshcat)")
     p.add_argument("--out", metavar="DIR", default="results/simulate", help="output folder (default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
@@ -77,6 +80,59 @@ def write_results(out, result, summary: dict, cfg, write_html: bool = True) -> N
     write_json_atomic(out / "summary.json", summary)
 
 
+COMPARED_KEYS = ("final_position_error_mm", "final_orientation_error_deg", "convergence_time_s", "time_at_stroke_limit_s",
+                 "min_stroke_margin_mm", "max_leg_speed_m_s", "max_actual_leg_speed_m_s", "final_servo_status",
+                 "blocked_samples", "fitted_decay_rate", "fitted_decay_rate_before_floor", "decay_rate_ratio",
+                 "qp_solve_time_ms_median", "tracking_max_position_error_mm", "tracking_rms_position_error_mm",
+                 "tracking_max_orientation_error_deg", "tracking_rms_orientation_error_deg", "real_time_factor")
+
+
+def parse_compare(text: str) -> tuple[str, list[str]]:
+    """'controller.law=classic,qp' -> ('controller.law', ['classic', 'qp'])."""
+    from legvision.models.errors import ConfigError
+
+    key, sep, values = text.partition("=")
+    names = [v.strip() for v in values.split(",") if v.strip()]
+    if not sep or "." not in key or len(names) < 2:
+        raise ConfigError(f"--compare {text!r}: expected SECTION.KEY=V1,V2[,...] (two values at least)")
+    return key.strip(), names
+
+
+def run_comparison(args, cfg, p_CA, out) -> int:
+    """--compare: one run per value, each written into out/<value>/, then the leg-length figure and compare.json."""
+    import sys
+
+    from legvision.analysis.constrained_servo import leg_length_figure
+    from legvision.diagrams.closed_loop import check_scenario, scenario_poses, simulate_closed_loop
+    from legvision.models.io import to_json_text, write_json_atomic
+
+    key, values = parse_compare(args.compare)
+    configs = {v: cfg.with_overrides([f"{key}={v}"]) for v in values}  # every value checked before any run
+    for c in configs.values():
+        start, goal = scenario_poses(c)
+        check_scenario(c, start, goal, c.controller.legs, c.p_CA_true if p_CA is None else p_CA)
+    results, table = {}, {}
+    for value, c in configs.items():
+        print(f"simulate: {key} = {value}", file=sys.stderr, flush=True)
+        result = simulate_closed_loop(c, p_CA_estimate=p_CA, camera=args.camera, progress=True)
+        write_results(out / value, result, dict(result.summary, calibration_file=args.calibration), c, write_html=False)
+        results[f"{key} = {value}"] = result
+        table[value] = {k: result.summary.get(k) for k in COMPARED_KEYS}
+    margins = [c.controller.stroke_margin for c in configs.values() if c.controller.law == "qp"]
+    leg_length_figure(results, cfg, out / "leg_lengths.png", margins[0] if margins else None)
+    write_json_atomic(out / "compare.json", {"key": key, "runs": table, "config": cfg.source})
+    if args.json:
+        print(to_json_text(table), end="")
+    else:
+        for value, row in table.items():
+            conv = row["convergence_time_s"]
+            print(f"{key} = {value}: final {row['final_position_error_mm']:.4f} mm, {row['final_orientation_error_deg']:.5f} deg; "
+                  f"converged at {'never' if conv is None else f'{conv:.2f} s'}; {row['time_at_stroke_limit_s']:.2f} s at a stop; "
+                  f"min stroke margin {row['min_stroke_margin_mm']:.2f} mm; status {row['final_servo_status']}")
+        print(f"results in {out}/ (leg_lengths.png, compare.json)")
+    return 0
+
+
 def run(args) -> int:
     import sys
     import time
@@ -95,6 +151,8 @@ def run(args) -> int:
 
     from legvision.diagrams.closed_loop import check_scenario, scenario_poses, simulate_closed_loop
 
+    if args.compare:
+        return run_comparison(args, cfg, p_CA, out)
     # Fail fast (one line, nothing written, no server started) on an impossible scenario.
     start, goal = scenario_poses(cfg)
     check_scenario(cfg, start, goal, cfg.controller.legs, cfg.p_CA_true if p_CA is None else p_CA)
@@ -134,7 +192,9 @@ def run(args) -> int:
               f"E^T E = {s['final_error_norm_sq']:.3e}; fitted slope {_num(s['fitted_decay_rate'])} /s "
               f"(expected {_num(s['expected_decay_rate'])}); real-time factor {s['real_time_factor']:.1f}")
         print(f"constraint violation max {1e6 * s['constraint_violation_max_m']:.3f} um; stroke ok: {s['stroke_ok']}; "
-              f"results in {out}/")
+              f"{s['time_at_stroke_limit_s']:.2f} s at a stop; law {s['law']}, status {s['final_servo_status']}"
+              + (f", QP median {s['qp_solve_time_ms_median']:.3f} ms" if "qp_solve_time_ms_median" in s else "")
+              + f"; results in {out}/")
     if args.meshcat:
         print("serving Meshcat (the recording replays in the browser); Ctrl-C to stop", file=sys.stderr, flush=True)
         try:

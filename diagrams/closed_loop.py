@@ -29,18 +29,24 @@ from pydrake.systems.framework import DiagramBuilder
 from legvision.diagrams.plant import add_actuated_hexapod
 from legvision.diagrams.rendered_camera import add_rendered_leg_camera
 from legvision.models.camera import observe_legs
+from legvision.models.constrained_servo import ServoLimits
 from legvision.models.errors import ConfigError, KinematicsError, VisibilityError
 from legvision.models.hexapod import inverse_kinematics, within_stroke
+from legvision.models.leg_path import PosePath, check_path, path_from_offsets
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_angle_between
 from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
 from legvision.systems.desired_leg_directions import DesiredLegDirections, desired_leg_directions
+from legvision.systems.desired_leg_trajectory import DesiredLegTrajectory
 from legvision.systems.leg_camera import LegCamera
 from legvision.systems.leg_direction_estimator import LegDirectionEstimator
 from legvision.systems.leg_servo_controller import (
+    STATUS_BLOCKED,
+    STATUS_OK,
     STATUS_SINGULAR,
     STATUS_TOO_FEW_LEGS,
     LegServoController,
+    QpStatus,
     ServoStatus,
     check_leg_selection,
 )
@@ -53,6 +59,10 @@ CONTROLLER_LATENCY_S = 1e-3
 # E^T E samples below this are at the floating-point floor and left out of the decay fit.
 FIT_FLOOR = 1e-24
 CAMERAS = ("geometric", "rendered")
+# time_at_stroke_limit_s counts the samples where a leg is this close to a stop (m).
+AT_STOP_M = 1e-4
+# A run has converged once the platform stays this close to the goal (mm, deg) (convergence_time_s).
+CONVERGED_MM, CONVERGED_DEG = 0.1, 0.01
 # The tail of a run for the tail_* keys of summary.json: its last 30 % (t >= 7 s of the 10 s default).
 TAIL_FRACTION = 0.3
 
@@ -73,12 +83,27 @@ class ClosedLoopResult:
     start: Pose | None = None
     u_desired_C: np.ndarray | None = None
     meshcat_html: str | None = None
+    path: PosePath | None = None  # the timed path of desired leg directions, when configured
 
 
 def scenario_poses(cfg) -> tuple[Pose, Pose]:
     """(start, goal) of Section VI-B: all legs at q_min, then the configured goal offset."""
-    start = cfg.geometry.home_pose()
+    start = cfg.start_pose()
     return start, cfg.goal_pose(start)
+
+
+def scenario_path(cfg, start: Pose, goal: Pose | None = None) -> PosePath | None:
+    """The configured path ([trajectory], docs/constrained_servo.md) from `start` through the via-points to the goal,
+    or None for the constant goal of Section VI-B. A `goal` other than the configured one ends the path instead."""
+    tr = cfg.trajectory
+    if tr.path == "none":
+        return None
+    s = cfg.scenario
+    path = path_from_offsets(start, [*tr.via_points, (*s.goal_translation, *s.goal_rotation_deg)], tr.times or None,
+                             tr.duration)
+    if goal is not None:
+        path = PosePath(path.poses[:-1] + (goal,), path.times)
+    return path
 
 
 def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
@@ -112,6 +137,9 @@ def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> floa
             f"singular goal: the interaction matrix N^T of legs {list(legs)} is rank-deficient there "
             f"(sigma_min/sigma_max = {rcond:.1e})"
         )
+    path = scenario_path(cfg, start, goal)
+    if path is not None:
+        check_path(g, cfg.camera, path, legs, p_CA, cfg.trajectory.min_rcond)
     return rcond
 
 
@@ -150,10 +178,16 @@ class ClosedLoopDiagram:
 
 
 def run_structure(cfg, camera: str) -> tuple:
-    """What a built closed loop fixes: camera kind, robot, [camera] table, servoed legs, joint sensors, plant settings.
+    """What a built closed loop fixes: camera kind, robot, [camera] table, servoed legs, joint sensors, plant settings,
+    the control law and its limits, a configured path.
     Two configurations with the same structure can share one diagram (noise, seed, gain, goal, duration differ per run)."""
     s = cfg.settings
-    return camera, s.robot, s.camera, tuple(s.controller.legs), s.controller.use_joint_sensors, s.simulation
+    c, sc = s.controller, s.scenario
+    law = (c.law, c.stroke_margin, c.min_singularity, c.singularity_measure, c.qp_solver) if c.law == "qp" else ("classic",)
+    # A configured path is built into the diagram, with its start and goal.
+    path = ((s.trajectory, sc.start_translation, sc.start_rotation_deg, sc.goal_translation, sc.goal_rotation_deg)
+            if s.trajectory.path != "none" else ("none",))
+    return camera, s.robot, s.camera, tuple(c.legs), c.use_joint_sensors, s.simulation, law, path
 
 
 def show_leg_camera(meshcat, camera, target_W) -> None:
@@ -199,16 +233,26 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
         rendered = add_rendered_leg_camera(builder, hexapod, cfg, rate_hz=rate, start_pose=start)
         camera_outputs = {"leg_edges": rendered.leg_edges_output, "leg_visibility": rendered.leg_visibility_output}
     estimator = builder.AddNamedSystem("leg_direction_estimator", LegDirectionEstimator(g, cfg.camera))
-    desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
+    path = scenario_path(cfg, start if start is not None else cfg.start_pose(), goal)
+    if path is None:
+        desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
+    else:
+        desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegTrajectory(g, cfg.camera, path))
     latency = min(CONTROLLER_LATENCY_S, 0.25 / rate)
+    limits = ServoLimits(g.stroke_min, g.stroke_max, ctrl.stroke_margin, cfg.robot.max_leg_speed, 1.0 / rate,
+                         ctrl.min_singularity)
     controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
-        p_CA, g, ctrl.gain_schedule(), legs, use_joint_sensors, rate_hz=rate, latency_s=latency))
+        p_CA, g, ctrl.gain_schedule(), legs, use_joint_sensors, rate_hz=rate, latency_s=latency,
+        law=ctrl.law, limits=limits, qp_solver=ctrl.qp_solver, singularity_measure=ctrl.singularity_measure))
     for name in ("leg_edges", "leg_visibility"):
         builder.Connect(camera_outputs[name], estimator.GetInputPort(name))
     for name in ("leg_directions", "leg_validity"):
         builder.Connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
     builder.Connect(desired.GetOutputPort("desired_leg_directions"), controller.GetInputPort("desired_leg_directions"))
-    if use_joint_sensors:
+    if path is not None and cfg.trajectory.feed_forward:
+        builder.Connect(desired.GetOutputPort("desired_leg_direction_rates"),
+                        controller.GetInputPort("desired_leg_direction_rates"))
+    if use_joint_sensors or ctrl.law == "qp":  # the qp law's stroke band needs the encoders
         builder.Connect(hexapod.leg_lengths_output, controller.GetInputPort("leg_lengths"))
     builder.Connect(controller.GetOutputPort("leg_velocity_command"), hexapod.command_input)
     visualizer = None
@@ -219,7 +263,7 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
     logged = {**camera_outputs,
               **{name: estimator.GetOutputPort(name) for name in ("leg_directions", "leg_validity")},
               **{name: controller.GetOutputPort(name) for name in
-                 ("leg_velocity_command", "servo_error", "camera_twist", "servo_status")},
+                 ("leg_velocity_command", "servo_error", "camera_twist", "servo_status", "qp_status")},
               "leg_lengths": hexapod.leg_lengths_output}
     return ClosedLoopDiagram(builder.Build(), hexapod, desired, controller, cam, rendered, run_structure(cfg, camera),
                              rate, latency, logged, visualizer)
@@ -349,14 +393,15 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     leg_error_sq = np.sum(run.signals["servo_error"].reshape(n, 6, 3) ** 2, axis=2)
     result = ClosedLoopResult(run.times, leg_error_sq, leg_error_sq.sum(axis=1), run.signals["leg_lengths"],
                               run.signals["leg_velocity_command"], run.platform_poses, {}, run.signals, goal, start,
-                              u_desired_C, run.meshcat_html)
+                              u_desired_C, run.meshcat_html, getattr(loop.desired, "path", None))
     simulated = duration + 2 * loop.latency_s
     result.summary = summarize(cfg, result, dict(
         gain=gain, adaptive_gain=schedule.adaptive, noise_deg=noise_deg, duration_s=duration, legs=list(legs),
         use_joint_sensors=use_joint_sensors, seed=seed, camera=camera, camera_rate_hz=loop.rate_hz,
         calibrated_p_CA=p_CA_estimate is not None,
         p_CA_estimate_error_max_mm=float(1e3 * np.max(np.linalg.norm(p_CA - true_p_CA, axis=1))),
-        goal_rcond=rcond, time_step_s=cfg.simulation.time_step,
+        goal_rcond=rcond, time_step_s=cfg.simulation.time_step, law=ctrl.law,
+        stroke_margin_m=ctrl.stroke_margin if ctrl.law == "qp" else None,
         wall_time_s=run.wall_time_s, real_time_factor=simulated / run.wall_time_s,
         wall_time_with_logging_s=run.wall_time_with_logging_s, cpu_time_s=run.cpu_time_s,
         cpu_real_time_factor=simulated / max(run.cpu_time_s, 1e-9),
@@ -376,6 +421,52 @@ def tail_errors(times: np.ndarray, poses, goal: Pose, fraction: float = TAIL_FRA
             "tail_max_orientation_error_deg": float(orientation.max())}
 
 
+def convergence_time(times: np.ndarray, poses, goal: Pose) -> float | None:
+    """First sample time after which the platform stays within CONVERGED_MM and CONVERGED_DEG of the goal."""
+    ok = np.array([np.linalg.norm(X.p - goal.p) * 1e3 < CONVERGED_MM
+                   and np.rad2deg(rotation_angle_between(X.R, goal.R)) < CONVERGED_DEG for X in poses])
+    if not ok[-1]:
+        return None
+    bad = np.nonzero(~ok)[0]
+    return float(times[bad[-1] + 1]) if bad.size else float(times[0])
+
+
+def stroke_and_law_summary(cfg, result: ClosedLoopResult) -> dict:
+    """Stroke use, leg speeds, the law's status and the QP's solve time; tracking errors along a configured path."""
+    g = cfg.geometry
+    q, times = result.leg_lengths, result.times
+    period = float(times[1] - times[0]) if len(times) > 1 else 0.0
+    margin = np.minimum(q - g.stroke_min, g.stroke_max - q).min(axis=1)
+    status = ServoStatus(result.signals["servo_status"].T).code
+    names = {STATUS_OK: "ok", STATUS_TOO_FEW_LEGS: "safe_stop_too_few_legs", STATUS_SINGULAR: "safe_stop_singular",
+             STATUS_BLOCKED: "blocked_by_constraints"}
+    out = {
+        "time_at_stroke_limit_s": float(period * np.count_nonzero(margin < AT_STOP_M)),
+        "min_stroke_margin_mm": float(1e3 * margin.min()),
+        "max_actual_leg_speed_m_s": float(np.max(np.abs(np.diff(q, axis=0))) / period) if period else 0.0,
+        "blocked_samples": int(np.count_nonzero(status == STATUS_BLOCKED)),
+        "final_servo_status": names.get(float(status[-1]), str(status[-1])),
+        "convergence_time_s": convergence_time(times, result.platform_poses, result.goal),
+    }
+    if cfg.controller.law == "qp":
+        qp = QpStatus(result.signals["qp_status"][1:].T)  # row 0 is the initial state, before any update
+        out.update(qp_solver=cfg.controller.qp_solver, qp_solve_time_ms_median=float(1e3 * np.median(qp.solve_time_s)),
+                   qp_solve_time_ms_max=float(1e3 * np.max(qp.solve_time_s)),
+                   qp_active_constraint_samples=int(np.count_nonzero(qp.active > 0)))
+    if result.path is not None:
+        along = times <= result.path.duration + 1e-9
+        targets = [result.path.state(t)[0] for t in times[along]]
+        poses = [X for X, k in zip(result.platform_poses, along) if k]
+        pos = 1e3 * np.array([np.linalg.norm(X.p - T.p) for X, T in zip(poses, targets)])
+        ori = np.rad2deg([rotation_angle_between(X.R, T.R) for X, T in zip(poses, targets)])
+        out.update(path_duration_s=result.path.duration, feed_forward=cfg.trajectory.feed_forward,
+                   tracking_max_position_error_mm=float(pos.max()),
+                   tracking_rms_position_error_mm=float(np.sqrt(np.mean(pos**2))),
+                   tracking_max_orientation_error_deg=float(ori.max()),
+                   tracking_rms_orientation_error_deg=float(np.sqrt(np.mean(ori**2))))
+    return out
+
+
 def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
     """The summary.json (docs/simulate.md): final errors, decay rate, run parameters, constraint and stroke checks."""
     g = cfg.geometry
@@ -390,6 +481,7 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
         "final_orientation_error_deg": float(np.rad2deg(rotation_angle_between(final.R, goal.R))),
         "final_error_norm_sq": float(result.E_sq[-1]),
         **tail_errors(result.times, result.platform_poses, goal),
+        **stroke_and_law_summary(cfg, result),
         "fitted_decay_rate": slope,
         "fitted_decay_rate_before_floor": transient_log_slope(result.times, result.E_sq),
         "expected_decay_rate": expected,

@@ -39,7 +39,6 @@ from legvision.systems.leg_encoders import LegEncoders
 from legvision.systems.leg_velocity_actuation import (
     DEFAULT_KD,
     DEFAULT_KP,
-    DEFAULT_MAX_LEG_SPEED,
     LegVelocityActuation,
     set_pd_gains,
 )
@@ -226,17 +225,19 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
 
 
 def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD,
-                         max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> ActuatedHexapod:
+                         max_leg_speed: float | None = None) -> ActuatedHexapod:
     """Plant + scene graph + leg encoders + leg velocity actuation, wired in `builder`.
 
-    `max_leg_speed` (m/s) is the drive's speed limit (systems/leg_velocity_actuation.py; inf = none).
+    `max_leg_speed` (m/s) is the drive's speed limit (systems/leg_velocity_actuation.py; inf = none;
+    default cfg.robot.max_leg_speed).
 
     The caller connects `command_input` (leg_velocity_command, 6 m/s) and calls
     `set_initial_pose(root_context, X_WE)` once the diagram context exists.
     """
     plant, scene_graph, parts = build_hexapod_plant(builder, cfg, kp, kd)
     actuation = builder.AddNamedSystem("leg_velocity_actuation",
-                                       LegVelocityActuation(cfg.geometry, cfg.simulation.time_step, max_leg_speed))
+                                       LegVelocityActuation(cfg.geometry, cfg.simulation.time_step,
+                                                            cfg.robot.max_leg_speed if max_leg_speed is None else max_leg_speed))
     builder.Connect(actuation.GetOutputPort("desired_state"), plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
     encoders = builder.AddNamedSystem("leg_encoders", LegEncoders(plant, parts["prismatic_joints"]))
     builder.Connect(plant.get_state_output_port(), encoders.get_input_port(0))

@@ -118,9 +118,10 @@ class ConstrainedServoLaw:
         solver: "osqp" or "clarabel" (both ship with Drake).
         regularization: rho relative to the mean squared singular value of N^T (keeps the Hessian positive
             definite; shifts the unconstrained solution by ~rho cond(N^T)^2, far below the solver tolerance).
+        warm_start: start each solve from the last solution (False: from zero; for the solver comparison).
     """
 
-    def __init__(self, solver: str = "osqp", regularization: float = 1e-10):
+    def __init__(self, solver: str = "osqp", regularization: float = 1e-10, warm_start: bool = True):
         if solver not in SOLVERS:
             raise ConfigError(f"QP solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
         self.solver_name = solver
@@ -139,6 +140,7 @@ class ConstrainedServoLaw:
             for name, value in (("eps_abs", 1e-9), ("eps_rel", 1e-9), ("max_iter", 20000), ("verbose", 0), ("polishing", 0)):
                 self._options.SetOption(OsqpSolver.id(), name, value)
         self._last = np.zeros(6)
+        self._warm_start = bool(warm_start)
 
     def solve(self, N_T: np.ndarray, r: np.ndarray, D_inv: np.ndarray, q: np.ndarray, limits: ServoLimits,
               singularity: tuple[float, np.ndarray] | None = None) -> QpSolution:
@@ -163,7 +165,8 @@ class ConstrainedServoLaw:
             # tau = 0 is feasible, so a failure is numerical: stop rather than send an unverified command.
             return QpSolution(np.zeros(6), True, 0, 0.0, elapsed, None)
         tau = np.asarray(result.GetSolution(self._x), dtype=float)
-        self._last = tau
+        if self._warm_start:
+            self._last = tau
         rr = float(r @ r)
         residual = N_T @ tau + r
         progress = 1.0 - float(residual @ residual) / rr if rr > 0 else 1.0

@@ -16,6 +16,7 @@ and the leg.
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,7 +106,7 @@ def path_from_offsets(start: Pose, offsets, times=None, duration: float | None =
         if duration is None:
             raise ConfigError("a path needs its times or a duration")
         lengths = []
-        for a, b in zip(poses[:-1], poses[1:]):
+        for a, b in itertools.pairwise(poses):
             xi = se3_log(a.inverse() @ b)
             lengths.append(np.hypot(np.linalg.norm(xi[:3]), radius * np.linalg.norm(xi[3:])))
         total = float(np.sum(lengths))

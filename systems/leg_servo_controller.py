@@ -12,24 +12,26 @@ import numpy as np
 from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from legvision.models.constrained_servo import (
+    ConstrainedServoLaw,
+    ServoLimits,
+    servo_problem,
+    singularity_measure_and_gradient,
+)
 from legvision.models.errors import ConfigError, KinematicsError
 from legvision.models.gain import GainSchedule
 from legvision.models.hexapod import HexapodGeometry
-from legvision.models.vision_kinematics import (
-    interaction_matrices_M,
-    interaction_matrices_N,
-    inverse_differential_kinematics,
-    leg_errors,
-    leg_velocity_command,
-    servo_twist,
-    stack_rows,
-)
+from legvision.models.vision_kinematics import leg_errors, leg_velocity_command, servo_twist
 
 # The `servo_status` output: ServoStatus(code, legs_used, gain), code one of STATUS_*.
 ServoStatus = namedview("ServoStatus", ["code", "legs_used", "gain"])
 STATUS_OK = 0.0
 STATUS_TOO_FEW_LEGS = 1.0  # fewer than three valid servoed legs: safe stop
 STATUS_SINGULAR = 2.0  # N^T rank-deficient: safe stop
+STATUS_BLOCKED = 3.0  # qp law: no admissible twist reduces the error (the constraints): stop
+LAWS = ("classic", "qp")
+# The `qp_status` output: solve time (s), active constraint rows, share of the requested error rate achieved.
+QpStatus = namedview("QpStatus", ["solve_time_s", "active", "progress"])
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,9 @@ class ServoStep:
     status: float
     legs_used: int
     gain: float
+    solve_time_s: float = 0.0
+    active_constraints: int = 0
+    progress: float = 1.0
 
 
 def check_leg_selection(legs) -> tuple[int, ...]:
@@ -74,12 +79,18 @@ def _p_CA_vector(p_CA) -> np.ndarray:
     return v
 
 
-def servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule) -> ServoStep:
+def servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule, u_desired_rate_C=None,
+               law: ConstrainedServoLaw | None = None, limits: ServoLimits | None = None,
+               singularity_measure: str = "N", q_stroke=None) -> ServoStep:
     """Eq. (20), (27), (29)-(32) on the legs where `servoed` is True; every leg's u_i enters D_inv.
 
     u_C, u_desired_C, p_CA: (6, 3); q: (6,) joint values (or q_med everywhere, the sensorless
     variant of Section IV-C); servoed: (6,) bool, the selected legs with a valid measurement.
-    Fewer than three servoed legs, or a rank-deficient N^T, give a zero command and a status flag.
+    u_desired_rate_C: (6, 3) du_di/dt of a moving target (feed-forward u_i x du_di/dt), or None.
+    law, limits: the constrained QP of models.constrained_servo instead of eq. (31), its stroke band
+    applied to the measured leg lengths `q_stroke` (default q). Fewer than three servoed legs, a
+    rank-deficient N^T or (qp) no admissible twist that reduces the error give a zero command and a
+    status flag.
     """
     E = np.zeros((6, 3))
     zero = np.zeros(6)
@@ -87,15 +98,21 @@ def servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule) -> ServoS
     if n < 3:
         return ServoStep(zero, E, zero, STATUS_TOO_FEW_LEGS, n, 0.0)
     E[servoed] = leg_errors(u_C[servoed], u_desired_C[servoed])
-    M_T = interaction_matrices_M(u_C[servoed], p_CA[servoed], q[servoed])
-    N_T = stack_rows(interaction_matrices_N(M_T, u_desired_C[servoed]))
     lam = gain(float(np.max(np.abs(E))))  # ||E||_inf, as ViSP's vpAdaptiveGain(vpColVector)
+    N_T, r, D_inv = servo_problem(u_C, u_desired_C, q, p_CA, servoed, lam, u_desired_rate_C)
     try:
-        tau_c = servo_twist(N_T, E[servoed].reshape(-1), lam)
+        tau_c = servo_twist(N_T, r, 1.0)  # eq. (31) with r = lambda E (+ the target's rate)
     except KinematicsError:
         return ServoStep(zero, E, zero, STATUS_SINGULAR, n, lam)
-    q_dot = leg_velocity_command(inverse_differential_kinematics(u_C, p_CA), tau_c)
-    return ServoStep(q_dot, E, tau_c, STATUS_OK, n, lam)
+    if law is None:
+        return ServoStep(leg_velocity_command(D_inv, tau_c), E, tau_c, STATUS_OK, n, lam)
+    singularity = None
+    if limits.min_singularity > 0:
+        singularity = singularity_measure_and_gradient(singularity_measure, u_C, u_desired_C, q, p_CA, servoed)
+    sol = law.solve(N_T, r, D_inv, q if q_stroke is None else q_stroke, limits, singularity)
+    status = STATUS_BLOCKED if sol.blocked else STATUS_OK
+    return ServoStep(leg_velocity_command(D_inv, sol.tau_c), E, sol.tau_c, status, n, lam,
+                     sol.solve_time_s, sol.active, sol.progress)
 
 
 class LegServoController(LeafSystem):
@@ -113,17 +130,28 @@ class LegServoController(LeafSystem):
         rate_hz: update rate (the camera's); the command is held between updates.
         latency_s: the update happens latency_s after each camera sample (0 < latency < period),
             so that it uses the sample taken at the same tick rather than the previous one.
+        law: "classic" (eq. 31) or "qp" (the constrained least squares of models.constrained_servo,
+            docs/constrained_servo.md).
+        limits: the qp law's ServoLimits (stroke band, leg speed, singularity bound); its period is
+            replaced by the controller's. The band acts on the encoders' leg lengths.
+        qp_solver, singularity_measure: the qp law's Drake solver and singularity measure ("N" or "D_inv").
 
     Inputs `leg_directions` (18), `leg_validity` (6), `desired_leg_directions` (18), `leg_lengths`
-    (6). Outputs (held state): `leg_velocity_command` (6, m/s), `servo_error` (18 = E of eq. 20,
-    zeros for legs not servoed or not valid), `camera_twist` (6, tau_c of eq. 31) and
-    `servo_status` (3: ServoStatus code (STATUS_*), legs used, lambda). A leg whose measurement is
+    (6) and, optional, `desired_leg_direction_rates` (18: du_di/dt of a moving target, for the
+    feed-forward term; unconnected = a fixed target). Outputs (held state): `leg_velocity_command`
+    (6, m/s), `servo_error` (18 = E of eq. 20, zeros for legs not servoed or not valid),
+    `camera_twist` (6, tau_c of eq. 31), `servo_status` (3: ServoStatus code (STATUS_*), legs used,
+    lambda) and `qp_status` (3: QpStatus; 0, 0, 1 for the classic law). The QP's warm start (its
+    last solution) is a solver hint kept in the law object, not in the context: it changes the
+    solve time, not the command beyond the solver's tolerance. A leg whose measurement is
     invalid keeps its last valid direction in D_inv (the desired one before any valid sample) and
     leaves E and N. Context parameters: `set_p_CA_estimate`, `set_gain`.
     """
 
     def __init__(self, p_CA_estimate, geometry: HexapodGeometry, gain=1.0, legs=range(6),
-                 use_joint_sensors: bool = True, rate_hz: float = 50.0, latency_s: float = 1e-3):
+                 use_joint_sensors: bool = True, rate_hz: float = 50.0, latency_s: float = 1e-3,
+                 law: str = "classic", limits: ServoLimits | None = None, qp_solver: str = "osqp",
+                 singularity_measure: str = "N"):
         super().__init__()
         self._p_CA_index = self.DeclareNumericParameter(BasicVector(_p_CA_vector(p_CA_estimate)))
         self._gain_index = self.DeclareNumericParameter(BasicVector(_gain_vector(gain)))
@@ -134,19 +162,30 @@ class LegServoController(LeafSystem):
         self.period = 1.0 / float(rate_hz)
         if not 0.0 < latency_s < self.period:
             raise ConfigError(f"controller latency must lie in (0, {self.period}) s, got {latency_s}")
+        if law not in LAWS:
+            raise ConfigError(f"controller law must be one of {', '.join(LAWS)}, got {law!r}")
+        if law == "qp" and limits is None:
+            raise ConfigError("the qp law needs its limits (stroke band, leg speed)")
+        self._law = ConstrainedServoLaw(qp_solver) if law == "qp" else None
+        self._limits = None if limits is None else ServoLimits(limits.q_min, limits.q_max, limits.margin,
+                                                               limits.max_speed, self.period, limits.min_singularity)
+        self._singularity_measure = singularity_measure
         self._directions_port = self.DeclareVectorInputPort("leg_directions", 18)
         self._validity_port = self.DeclareVectorInputPort("leg_validity", 6)
         self._desired_port = self.DeclareVectorInputPort("desired_leg_directions", 18)
         self._lengths_port = self.DeclareVectorInputPort("leg_lengths", 6)
+        self._rates_port = self.DeclareVectorInputPort("desired_leg_direction_rates", 18)
         self._command_index = self.DeclareDiscreteState(6)
         self._error_index = self.DeclareDiscreteState(18)
         self._twist_index = self.DeclareDiscreteState(6)
         self._status_index = self.DeclareDiscreteState(3)
+        self._qp_index = self.DeclareDiscreteState(np.array([0.0, 0.0, 1.0]))
         self._last_u_index = self.DeclareDiscreteState(18)  # zeros = no valid sample yet
         self.DeclareStateOutputPort("leg_velocity_command", self._command_index)
         self.DeclareStateOutputPort("servo_error", self._error_index)
         self.DeclareStateOutputPort("camera_twist", self._twist_index)
         self.DeclareStateOutputPort("servo_status", self._status_index)
+        self.DeclareStateOutputPort("qp_status", self._qp_index)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, latency_s, self._update)
 
     def set_p_CA_estimate(self, context, p_CA_estimate) -> None:
@@ -172,9 +211,15 @@ class LegServoController(LeafSystem):
         u_used = np.where(valid[:, None], u, known)
         q = self._lengths_port.Eval(context) if self._use_joint_sensors else self._q_med
         p_CA = context.get_numeric_parameter(self._p_CA_index).get_value().reshape(6, 3)
-        step = servo_step(u_used, u_d, q, p_CA, self._selected & valid, self.gain(context))
+        rates = self._rates_port.Eval(context).reshape(6, 3) if self._rates_port.HasValue(context) else None
+        q_stroke = None
+        if self._law is not None and not self._use_joint_sensors:
+            q_stroke = self._lengths_port.Eval(context)  # the band needs the encoders even without eq. (27)'s q_i
+        step = servo_step(u_used, u_d, q, p_CA, self._selected & valid, self.gain(context), rates,
+                          self._law, self._limits, self._singularity_measure, q_stroke)
         discrete_state.set_value(self._command_index, step.q_dot)
         discrete_state.set_value(self._error_index, step.E.reshape(18))
         discrete_state.set_value(self._twist_index, step.tau_c)
         discrete_state.set_value(self._status_index, np.array([step.status, step.legs_used, step.gain]))
+        discrete_state.set_value(self._qp_index, np.array([step.solve_time_s, step.active_constraints, step.progress]))
         discrete_state.set_value(self._last_u_index, u_used.reshape(18))

@@ -55,9 +55,10 @@ def central_difference(f, cfg, X_WE, tau_c, dt=1e-6):
 def test_ports_and_timing(cfg):
     ctrl = LegServoController(p_CA(cfg), cfg.geometry, rate_hz=25.0, latency_s=0.002)
     names_in = [ctrl.get_input_port(i).get_name() for i in range(ctrl.num_input_ports())]
-    assert names_in == ["leg_directions", "leg_validity", "desired_leg_directions", "leg_lengths"]
+    assert names_in == ["leg_directions", "leg_validity", "desired_leg_directions", "leg_lengths",
+                        "desired_leg_direction_rates"]
     sizes = {ctrl.get_output_port(i).get_name(): ctrl.get_output_port(i).size() for i in range(ctrl.num_output_ports())}
-    assert sizes == {"leg_velocity_command": 6, "servo_error": 18, "camera_twist": 6, "servo_status": 3}
+    assert sizes == {"leg_velocity_command": 6, "servo_error": 18, "camera_twist": 6, "servo_status": 3, "qp_status": 3}
     attr = ctrl.GetUniquePeriodicDiscreteUpdateAttribute()
     assert attr.period_sec() == pytest.approx(0.04) and attr.offset_sec() == pytest.approx(0.002)
 
