@@ -50,3 +50,20 @@ def test_trajectory_run_tracks_the_moving_target_better_with_feed_forward():
                                      f"trajectory.feed_forward={ff}", "scenario.start_translation=[0, 0, 0.01]"])
         errors[ff] = simulate_closed_loop(cfg).summary["tracking_rms_position_error_mm"]
     assert errors["true"] < 0.3 * errors["false"]
+
+
+CONFIGS = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples" / "configs"
+
+
+@pytest.mark.parametrize("name", ["stroke_limit", "workspace_limit", "trajectory"])
+def test_shipped_scenarios_pass_the_check(name):
+    cfg = load_config(CONFIGS / f"{name}.toml")
+    start, goal = scenario_poses(cfg)
+    assert check_scenario(cfg, start, goal, cfg.controller.legs, cfg.p_CA_true) > 0
+
+
+def test_the_near_singular_path_is_refused_naming_time_and_pose():
+    cfg = load_config(CONFIGS / "near_singular_path.toml")
+    start, goal = scenario_poses(cfg)
+    with pytest.raises(KinematicsError, match=r"near a singularity at t = .* s \(pose .* mm, .* deg\): N\^T of legs \[0, 2, 4\]"):
+        check_scenario(cfg, start, goal, cfg.controller.legs, cfg.p_CA_true)
