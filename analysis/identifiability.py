@@ -5,6 +5,13 @@ ones), how many orientations each locked actuator is imaged in (N_I of step 1) a
 actuator positions (eq. 6 needs two, unless the design gives the actuator axis as for the I4),
 and how many images the pose set of steps 2-4 has. `check_plan` returns the counts and raises
 CalibrationError naming the first condition that fails.
+
+Joint types (Section III-A): at A_j spherical, revolute (axis by eq. 5 in step 1, counted by r in
+eq. 9 and 11) or universal (axis deferred to step 4, IV-D 3: ^{Ca}T_B by eq. 22 and ^{Ca}T_E by
+eq. 20 from one location seeing three legs); at B_j spherical, revolute or universal (axis in
+step 4 from ^{Ca}T_E, IV-D 2: a location with n_alpha >= 3 seeing the leg, two leg orientations).
+A planar mechanism (Section III-D) has revolute joints about the plane normal at every A_j and
+B_j and is counted by eq. (10) and (18) instead of (9) and (17).
 """
 from __future__ import annotations
 
@@ -52,13 +59,17 @@ def check_plan(
     planar: bool = False,
     needs_transforms: bool = True,
     reduced: PlanCounts | None = None,
+    universal_legs: tuple[int, ...] = (),
+    revolute_legs_B: tuple[int, ...] = (),
+    universal_legs_B: tuple[int, ...] = (),
 ) -> PlanCounts:
     """Check the necessary conditions of Section IV for a plan; raise CalibrationError on the first failure.
 
     observed[alpha] = N_alpha, the legs (0-based; messages number them from 1 as the paper does)
     camera location alpha sees in every image.
     `reduced` replaces the general counts by a mechanism's own (the I4, Section V-C), and
-    needs_transforms=False skips condition (21) when eq. (20) is not used.
+    needs_transforms=False skips condition (21) when eq. (20) is not used. universal_legs (at A_j),
+    revolute_legs_B and universal_legs_B name the legs whose axes step 4 identifies (IV-D 2-3).
     """
     if not observed:
         raise CalibrationError("the plan has no camera location (N_C >= 1)")
@@ -74,6 +85,11 @@ def check_plan(
         raise CalibrationError(f"step 1 condition N_I >= 2 (eq. 4-5) fails: {images_per_locked_actuator} orientation(s) per locked actuator")
     if actuator_positions < 2 and reduced is None:
         raise CalibrationError(f"step 1 condition of eq. (6) fails: the actuator axis needs two actuator positions, got {actuator_positions}")
+    if planar and (universal_legs or universal_legs_B):
+        raise CalibrationError("a planar mechanism (Section III-D) has revolute joints about the plane normal; "
+                               "eq. (10) and (18) count no universal joint")
+    if planar and sorted(revolute_legs) != list(range(n_legs)):
+        raise CalibrationError("a planar mechanism (Section III-D) has a revolute joint at every A_j; eq. (10) assumes it")
     if pose_set_size < 2:
         raise CalibrationError(f"step 3 needs at least two poses in the pose set (eq. 13), got {pose_set_size}")
     r_of = [sum(1 for j in legs if j in revolute_legs) for legs in observed]
@@ -86,17 +102,28 @@ def check_plan(
         n_e=n_e(n_legs, planar),
         step4_equations=pairs,
     )
+    eq_b, eq_e = ("10, planar", "18, planar") if planar else ("9", "17")
     if counts.step2_equations < counts.n_b:
-        raise CalibrationError(f"identifiability condition (11) fails: {counts.step2_equations} independent scalar products < n_b = {counts.n_b} base parameters (eq. 9)")
+        raise CalibrationError(f"identifiability condition (11) fails: {counts.step2_equations} independent scalar products < n_b = {counts.n_b} base parameters (eq. {eq_b})")
     if counts.step3_equations < counts.n_lengths:
         raise CalibrationError(f"identifiability condition (15) fails: {counts.step3_equations} distance pairs < {counts.n_lengths} leg lengths")
     if counts.step4_equations < counts.n_e:
-        raise CalibrationError(f"identifiability condition (19) fails: {counts.step4_equations} distance pairs < n_e = {counts.n_e} end-effector parameters (eq. 17)")
+        raise CalibrationError(f"identifiability condition (19) fails: {counts.step4_equations} distance pairs < n_e = {counts.n_e} end-effector parameters (eq. {eq_e})")
     if needs_transforms:
         few = [alpha + 1 for alpha, legs in enumerate(observed) if len(legs) < 3]
         if few:
             raise CalibrationError(f"identifiability condition (21) fails: camera location(s) {few} see fewer than three legs (n_alpha >= 3 for eq. 20)")
     names = ["each leg observed", "N_I >= 2", "(11)", "(15)", "(19)"] + (["(21)"] if needs_transforms else [])
+    with_three = set().union(*(set(legs) for legs in observed if len(legs) >= 3))
+    for legs, section, eqs in ((revolute_legs_B, "IV-D 2", "eq. 20"), (universal_legs_B, "IV-D 2", "eq. 20"),
+                               (universal_legs, "IV-D 3", "eq. 20 and 22")):
+        alone = sorted(set(legs) - with_three)
+        if alone:
+            raise CalibrationError(f"identifiability condition of Section {section} fails: the axes of the joints of leg(s) "
+                                   f"{[j + 1 for j in alone]} need ^CT_E ({eqs}) from a camera location seeing three legs, "
+                                   "one of them that leg (n_alpha >= 3, condition 21)")
+        if legs:
+            names.append(section)
     return PlanCounts(counts.n_b, counts.step2_equations, counts.n_lengths, counts.step3_equations, counts.n_e, counts.step4_equations, {c: True for c in names})
 
 

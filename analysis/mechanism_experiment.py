@@ -12,6 +12,8 @@ import numpy as np
 
 from legvision.analysis import leg_calibration as lc
 from legvision.analysis.identifiability import I4_COUNTS, check_plan
+from legvision.analysis.mechanism_joint_axes import end_effector_joint_axis
+from legvision.analysis.mechanism_planar import step2_planar, step4_planar
 from legvision.models.camera import CameraModel, look_at
 from legvision.models.errors import CalibrationError
 from legvision.models.mechanism import Mechanism, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
@@ -24,13 +26,15 @@ from legvision.models.mechanism_i4 import (
     i4_mechanism,
     i4_plate_points,
 )
+from legvision.models.mechanism_planar import in_planar_frames, perturbed_planar, planar_4prr, planar_platform_points
 from legvision.models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_angle_between, rotation_from_rotvec, unit
 
-MECHANISMS = ("i4", "hexaglide")
+MECHANISMS = ("i4", "hexaglide", "planar")
 BOARD_NOISE_STD = 0.2e-3  # m, calibration-board displacement noise (Section V-E)
 STAGE2_STROKE = 0.3  # m between the two locked actuator positions of step 1 (eq. 6), Hexaglide
+PLANAR_STROKE = 0.16  # the same for the planar instance
 
 
 # ---------------------------------------------------------------- platforms (how the end-effector moves)
@@ -73,6 +77,24 @@ class I4Plate:
         return np.asarray(x) + np.array([t_B[0], t_B[1], t_B[2], 0.0])
 
 
+@dataclass(frozen=True)
+class PlanarPlatform:
+    """A planar end-effector: configurations x = (X, Y, theta) in the mechanism plane, sampled around `nominal`."""
+
+    p_EB: np.ndarray
+    nominal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    spread: np.ndarray = field(default_factory=lambda: np.array([0.08, 0.08, 0.25]))
+
+    def points(self, x: np.ndarray) -> np.ndarray:
+        return planar_platform_points(self.p_EB, x)
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        return self.nominal + rng.uniform(-1.0, 1.0, 3) * self.spread
+
+    def translated(self, x: np.ndarray, t_B: np.ndarray) -> np.ndarray:
+        return np.asarray(x) + np.array([t_B[0], t_B[1], 0.0])
+
+
 # ---------------------------------------------------------------- observation
 
 @dataclass(frozen=True)
@@ -80,7 +102,7 @@ class Simulation:
     """The true mechanism, how it moves, and the camera locations (poses unknown to the method)."""
 
     mechanism: Mechanism
-    platform: RigidPlatform | I4Plate
+    platform: RigidPlatform | I4Plate | PlanarPlatform
     cameras: tuple[CameraModel, ...]
     observed: tuple[tuple[int, ...], ...]  # N_alpha
     amplitude_rad: float
@@ -290,6 +312,105 @@ def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
     return out
 
 
+# ---------------------------------------------------------------- the planar experiment (Section III-D, eq. 10 and 18)
+
+def planar_cameras(count: int) -> tuple[CameraModel, ...]:
+    """Cameras 1.6 m above the mechanism plane on a 0.5 m circle, each looking at its centre."""
+    cams = []
+    for a in range(count):
+        phi = -np.pi / 2 + 2 * np.pi * a / count
+        pos = np.array([0.5 * np.cos(phi), 0.5 * np.sin(phi), 1.6])
+        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.0], up_W=(0.0, 1.0, 0.0))))
+    return tuple(cams)
+
+
+def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
+               observed: tuple[tuple[int, ...], ...] | None = None, progress=None) -> dict:
+    """The four-leg planar instance: revolute joints at A_j (eq. 5) and B_j, planar frames, eq. (10) and (18).
+
+    Default plan: every location sees the four legs."""
+    design, p_EB_design = planar_4prr()
+    n = design.n_legs
+    observed = tuple(tuple(range(n)) for _ in range(camera_locations)) if observed is None else tuple(tuple(sorted(set(l))) for l in observed)
+    camera_locations = len(observed)
+    check_plan(n, list(observed), revolute_legs=tuple(range(n)), images_per_locked_actuator=images_per_locked_actuator,
+               actuator_positions=2, pose_set_size=pose_set_size, planar=True)
+    rng = np.random.default_rng(seed)
+    truth, p_EB_truth = perturbed_planar(design, p_EB_design, rng)
+    platform = PlanarPlatform(p_EB_truth)
+    sim = Simulation(truth, platform, planar_cameras(camera_locations), observed, noise_rad)
+    q_nominal = truth.actuator_positions(platform.points(platform.nominal))
+    prior_B, prior_EB, _, _ = in_planar_frames(design, p_EB_design)
+    true_B, true_EB, X_oB, X_oE = in_planar_frames(truth, p_EB_truth)
+    locations, views, residuals, normal_errors = [], [], [], []
+    configs = [platform.sample(rng) for _ in range(pose_set_size)]
+    for alpha, legs in enumerate(observed):
+        if progress:
+            progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
+        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - PLANAR_STROKE / 2, q_nominal[j] + PLANAR_STROKE / 2], images_per_locked_actuator, rng), revolute=True)
+                   for j in legs]
+        residuals += [p.residuals for p in per_leg]
+        n_C = sim.cameras[alpha].X_CW.rotate(truth.revolute_axis_B[0])
+        normal_errors += [float(np.arccos(min(1.0, abs(p.v_C @ n_C)))) for p in per_leg]
+        locations.append(lc.LocationStep1(legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]), np.array([p.v_C for p in per_leg])))
+        views.append(pose_set_views(sim, alpha, configs, rng))
+    if progress:
+        progress("steps 2-4")
+    base = step2_planar(locations, prior_B)
+    lengths = lc.step3_lengths(locations, views, prior_B.lengths)
+    p_EB = step4_planar(locations, views, lengths, prior_EB)
+    seen_with_two = sorted(set().union(*(set(l) for l in observed if len(l) >= 3)))
+    B_axis_errors = [float(np.arccos(min(1.0, abs(end_effector_joint_axis(locations, views, lengths, p_EB, j)[2])))) for j in seen_with_two]
+    pose_errors = []
+    for loc, pv in zip(locations, views):
+        if len(loc.legs) < 3:
+            continue
+        X_CB = lc.camera_to_base(loc, pv, base)
+        for X_CE, c in zip(lc.camera_to_end_effector(loc, pv, lengths, p_EB), configs):
+            X_BE_true = X_oB.inverse() @ planar_pose(c) @ X_oE
+            X_BE = X_CB.inverse() @ X_CE
+            pose_errors.append((np.linalg.norm(X_BE.p - X_BE_true.p), rotation_angle_between(X_BE.R, X_BE_true.R)))
+    params = planar_parameters(prior_B, prior_EB, "a_priori")
+    for label, (m, pe) in {"identified": (replace(base, lengths=lengths), p_EB), "truth": (true_B, true_EB)}.items():
+        for key, val in planar_parameters(m, pe, label).items():
+            params[key].update(val)
+    pos = [abs(p["identified"] - p["truth"]) for k, p in params.items() if not k.startswith("phi")]
+    ang = [abs(p["identified"] - p["truth"]) for k, p in params.items() if k.startswith("phi")]
+    pe = np.array(pose_errors) if pose_errors else np.full((1, 2), np.nan)
+    return {
+        "mechanism": "planar",
+        "observed_legs": [[j + 1 for j in l] for l in observed],
+        "parameters": params,
+        "max_parameter_error_mm": 1e3 * float(max(pos)),
+        "max_axis_angle_error_mrad": 1e3 * float(max(ang)),
+        "max_normal_error_mrad": 1e3 * float(max(normal_errors)),
+        "max_B_axis_error_mrad": 1e3 * float(max(B_axis_errors)) if B_axis_errors else None,
+        "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(np.concatenate(residuals) ** 2))),
+        "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
+        "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
+    }
+
+
+def planar_pose(x: np.ndarray) -> Pose:
+    """X_BE of the planar configuration x = (X, Y, theta) (rotation about z_B)."""
+    c, s = np.cos(x[2]), np.sin(x[2])
+    return Pose(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), [x[0], x[1], 0.0])
+
+
+def planar_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
+    """Named parameters in the planar frames (legs from 1): A0_2.x, A0_j.x/y (j > 2), phi_j (angle of w_j in the
+    plane), L_j, B_2.x, B_j.x/y (j > 2); the coordinates fixed by the frames are left out."""
+    out = {"A0_2.x": {label: float(mech.p_BA0[1, 0])}, "B_2.x": {label: float(p_EB[1, 0])}}
+    for j in range(2, mech.n_legs):
+        for c, axis in enumerate("xy"):
+            out[f"A0_{j + 1}.{axis}"] = {label: float(mech.p_BA0[j, c])}
+            out[f"B_{j + 1}.{axis}"] = {label: float(p_EB[j, c])}
+    for j in range(mech.n_legs):
+        out[f"phi_{j + 1}"] = {label: float(np.arctan2(mech.w_B[j, 1], mech.w_B[j, 0]))}
+        out[f"L_{j + 1}"] = {label: float(mech.lengths[j])}
+    return out
+
+
 def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, images_per_locked_actuator: int = 5,
         pose_set_size: int = 20, observed=None, progress=None) -> dict:
     """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan."""
@@ -301,4 +422,6 @@ def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, imag
         return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress)
     if mechanism == "hexaglide":
         return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
+    if mechanism == "planar":
+        return run_planar(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
     raise CalibrationError(f"unknown mechanism '{mechanism}' (choose from {', '.join(MECHANISMS)})")

@@ -53,6 +53,22 @@ def report_markdown(result: dict) -> str:
             f"| std of the gaps (mm) | {PAPER_GAPS['std_mm_before']} | {PAPER_GAPS['std_mm_after']} | "
             f"{result['displacement_gap_std_mm_before']:.3f} | {result['displacement_gap_std_mm_after']:.3f} |",
         ]
+    elif result["mechanism"] == "planar":
+        B_axis = result["max_B_axis_error_mrad"]
+        lines += [
+            f"- largest actuator-axis angle error (in the plane): {result['max_axis_angle_error_mrad']:.4f} mrad",
+            f"- plane normal from eq. (5): at A_j (step 1) largest error {result['max_normal_error_mrad']:.4f} mrad, "
+            f"at B_j (Section IV-D 2, through eq. 20) {'not computed (no location sees three legs)' if B_axis is None else f'{B_axis:.4f} mrad'}",
+            f"- end-effector poses from eq. (20) and (22): largest error {result['pose_error_max_mm']:.4f} mm, {result['pose_error_max_mrad']:.4f} mrad",
+            f"- legs seen from each location: {result['observed_legs']}",
+            "",
+            "## Parameters in the planar frames {B} (z_B the normal, from A_1^0, A_2^0) and {E} (from B_1, B_2), Section III-D",
+            "",
+            "| parameter | a priori | truth | identified | error (mm or mrad) |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for name, p in params.items():
+            lines.append(f"| {name} | {p['a_priori']:.5f} | {p['truth']:.5f} | {p['identified']:.5f} | {1e3 * (p['identified'] - p['truth']):+.4f} |")
     else:
         lines += [
             f"- largest actuator-axis component error: {result['max_axis_component_error_mrad']:.4f} mrad",

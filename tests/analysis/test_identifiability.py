@@ -60,3 +60,19 @@ def test_the_failing_plans_fail_only_the_named_condition():
 def test_i4_reduced_counts_of_section_v_pass_with_one_location():
     counts = check_plan(4, [(0, 1, 2, 3)], actuator_positions=1, needs_transforms=False, reduced=I4_COUNTS)
     assert (counts.n_b, counts.step2_equations, counts.n_lengths, counts.step3_equations) == (4, 6, 1, 2)
+
+
+@pytest.mark.parametrize("kwargs, section", [
+    (dict(revolute_legs_B=(5,)), "IV-D 2"),
+    (dict(universal_legs_B=(5,)), "IV-D 2"),
+    (dict(universal_legs=(5,)), "IV-D 3"),
+])
+def test_joint_axes_at_b_or_universal_at_a_need_a_location_seeing_three_legs(kwargs, section):
+    """Leg 6 is seen only with leg 5: ^CT_E (eq. 20) is not available for it, so its axis is not identifiable."""
+    plan = [(0, 1, 2, 3, 4), (0, 1, 2, 3, 4), (4, 5)]
+    counts = check_plan(6, plan, needs_transforms=False)  # the joint centres alone are identifiable
+    assert counts.step4_equations >= counts.n_e
+    with pytest.raises(CalibrationError, match=section):
+        check_plan(6, plan, needs_transforms=False, **kwargs)
+    ok = check_plan(6, [(0, 1, 2, 3, 4), (3, 4, 5)], needs_transforms=False, **kwargs)
+    assert ok.conditions[section]

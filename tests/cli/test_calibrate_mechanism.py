@@ -35,6 +35,8 @@ def test_i4_writes_result_json_and_report(tmp_path, capsys):
         (["--noise-deg", "-0.1"], "non-negative"),
         (["--camera-locations", "0"], "at least 1"),
         (["--mechanism", "hexaglide", "--legs", "1,x"], "not a list of leg numbers"),
+        (["--mechanism", "planar", "--legs", "1,2,3;3,4"], "(eq. 18, planar)"),
+        (["--mechanism", "planar", "--legs", "1;2;3;4"], "(eq. 10, planar)"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, message):
@@ -43,3 +45,12 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv,
     err = capsys.readouterr().err.strip().splitlines()
     assert message in err[-1] and err[-1].startswith("legvision calibrate-mechanism: error:")
     assert not out.exists()
+
+
+def test_planar_end_to_end_writes_its_report(tmp_path, capsys):
+    out = tmp_path / "planar"
+    assert main(["calibrate-mechanism", "--mechanism", "planar", "--noise-deg", "0", "--seed", "2", "--json", "--out", str(out)]) == 0
+    saved = json.loads((out / "result.json").read_text())
+    assert saved == json.loads(capsys.readouterr().out)
+    assert saved["max_parameter_error_mm"] < 1e-3 and saved["max_B_axis_error_mrad"] < 1e-3
+    assert "planar frames" in (out / "report.md").read_text()
