@@ -26,15 +26,17 @@ from legvision.models.mechanism_i4 import (
     i4_mechanism,
     i4_plate_points,
 )
-from legvision.models.mechanism_planar import in_planar_frames, perturbed_planar, planar_4prr, planar_platform_points
 from legvision.models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
+from legvision.models.mechanism_planar import in_planar_frames, perturbed_planar, planar_4prr, planar_platform_points
+from legvision.models.mechanism_translational import linear_delta, orthoglide_like
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_angle_between, rotation_from_rotvec, unit
 
-MECHANISMS = ("i4", "hexaglide", "planar")
+MECHANISMS = ("i4", "hexaglide", "planar", "delta", "orthoglide")
 BOARD_NOISE_STD = 0.2e-3  # m, calibration-board displacement noise (Section V-E)
 STAGE2_STROKE = 0.3  # m between the two locked actuator positions of step 1 (eq. 6), Hexaglide
 PLANAR_STROKE = 0.16  # the same for the planar instance
+TRANSLATIONAL_STROKE = 0.12  # the same for the Delta-like and Orthoglide-like instances
 
 
 # ---------------------------------------------------------------- platforms (how the end-effector moves)
@@ -245,14 +247,50 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
     """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22).
 
     `observed` (one leg tuple per camera location) overrides the default plan hexaglide_plan(camera_locations)."""
-    observed = hexaglide_plan(camera_locations) if observed is None else tuple(tuple(sorted(set(l))) for l in observed)
+    observed = hexaglide_plan(camera_locations) if observed is None else observed
+    return run_spatial("hexaglide", hexaglide_like(), Pose(np.eye(3), [0.0, 0.0, 0.5]), hexaglide_cameras, observed, STAGE2_STROKE,
+                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress)
+
+
+def delta_cameras(count: int) -> tuple[CameraModel, ...]:
+    """Cameras 1.5 m from the rails' axis, 0.3 m above the platform, on a circle starting between legs 2 and 3."""
+    cams = []
+    for a in range(count):
+        phi = -np.pi / 2 + 0.35 + 2 * np.pi * a / count
+        pos = np.array([1.5 * np.cos(phi), 1.5 * np.sin(phi), 0.55])
+        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.22], up_W=(0.0, 0.0, 1.0))))
+    return tuple(cams)
+
+
+def orthoglide_cameras(count: int) -> tuple[CameraModel, ...]:
+    """Cameras about 1.6 m away along directions near the (1, 1, 1) diagonal, looking at the legs' middle."""
+    cams = []
+    for a in range(count):
+        d = np.array([1.0, 1.0, 1.0]) + 0.3 * np.array([np.cos(2 * np.pi * a / max(count, 1)), np.sin(2 * np.pi * a / max(count, 1)), 0.0]) * (count > 1)
+        pos = 1.6 * d / np.linalg.norm(d) - 0.2
+        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [-0.2, -0.2, -0.2], up_W=(0.0, 0.0, 1.0))))
+    return tuple(cams)
+
+
+def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, stroke: float, noise_rad: float, seed: int,
+                images_per_locked_actuator: int = 5, pose_set_size: int = 20, angle_spread: float = 0.15, position_spread: float = 0.10,
+                universal: bool = False, progress=None) -> dict:
+    """The general four steps (Table I) on a spatial mechanism with a rigid end-effector; eq. (20), (22) for the poses.
+
+    design_and_points = (a-priori Mechanism, p_EB); the truth is it perturbed by a few mm and mrad. cameras(count) gives
+    the camera locations, `observed` the legs each sees. universal=True: the joints at A_j and B_j are universal (the
+    parallelogram legs), whose axes step 4 would identify (IV-D 2-3) if they changed the kinematics; here they do not.
+    """
+    design, p_EB_design = design_and_points
+    observed = tuple(tuple(sorted(set(l))) for l in observed)
     camera_locations = len(observed)
-    check_plan(6, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=2, pose_set_size=pose_set_size)
+    legs_all = tuple(range(design.n_legs))
+    check_plan(design.n_legs, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=2, pose_set_size=pose_set_size,
+               universal_legs=legs_all if universal else (), universal_legs_B=legs_all if universal else ())
     rng = np.random.default_rng(seed)
-    design, p_EB_design = hexaglide_like()
     truth, p_EB_truth = perturbed(design, p_EB_design, rng)
-    platform = RigidPlatform(p_EB_truth, Pose(np.eye(3), [0.0, 0.0, 0.5]))
-    sim = Simulation(truth, platform, hexaglide_cameras(camera_locations), observed, noise_rad)
+    platform = RigidPlatform(p_EB_truth, nominal, position_spread=position_spread, angle_spread=angle_spread)
+    sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_intrinsic_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_intrinsic_frames(truth, p_EB_truth)
@@ -260,7 +298,7 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
     for alpha, legs in enumerate(observed):
         if progress:
             progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
-        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - STAGE2_STROKE / 2, q_nominal[j] + STAGE2_STROKE / 2], images_per_locked_actuator, rng)) for j in legs]
+        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - stroke / 2, q_nominal[j] + stroke / 2], images_per_locked_actuator, rng)) for j in legs]
         residuals += [p.residuals for p in per_leg]
         locations.append(lc.LocationStep1(legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]), np.array([p.v_C for p in per_leg])))
         views.append(pose_set_views(sim, alpha, configs, rng))
@@ -286,7 +324,7 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
     res = np.concatenate(residuals)
     pe = np.array(pose_errors)
     return {
-        "mechanism": "hexaglide",
+        "mechanism": name,
         "observed_legs": [[j + 1 for j in l] for l in observed],
         "parameters": params,
         "max_parameter_error_mm": 1e3 * float(max(pos)),
@@ -295,6 +333,18 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
         "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
         "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
     }
+
+
+def run_translational(name: str, noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5,
+                      pose_set_size: int = 20, observed=None, progress=None) -> dict:
+    """The Delta-like or Orthoglide-like mechanism (models/mechanism_translational.py): the platform only translates
+    (+- 0.15 m for the Delta, +- 0.08 m for the Orthoglide), every location sees the three legs unless `observed` says otherwise."""
+    design = linear_delta() if name == "delta" else orthoglide_like()
+    observed = tuple((0, 1, 2) for _ in range(camera_locations)) if observed is None else observed
+    cameras = delta_cameras if name == "delta" else orthoglide_cameras
+    return run_spatial(name, design, Pose(np.eye(3), np.zeros(3)), cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
+                       images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15 if name == "delta" else 0.08,
+                       universal=True, progress=progress)
 
 
 def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
@@ -422,6 +472,8 @@ def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, imag
         return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress)
     if mechanism == "hexaglide":
         return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
+    if mechanism in ("delta", "orthoglide"):
+        return run_translational(mechanism, noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
     if mechanism == "planar":
         return run_planar(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
     raise CalibrationError(f"unknown mechanism '{mechanism}' (choose from {', '.join(MECHANISMS)})")

@@ -29,7 +29,7 @@ def test_i4_writes_result_json_and_report(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--mechanism", "delta"], "unknown mechanism 'delta'"),
+        (["--mechanism", "stewart"], "unknown mechanism 'stewart'"),
         (["--mechanism", "hexaglide", "--legs", "1,2,3,4,5;2,3,4,5"], "leg(s) [6] never observed"),
         (["--images-per-actuator", "1"], "N_I >= 2"),
         (["--noise-deg", "-0.1"], "non-negative"),
