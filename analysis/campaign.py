@@ -33,6 +33,7 @@ from legvision.analysis.calibration import (
 from legvision.diagrams.calibration_procedure import record_extremal_edges
 from legvision.models.errors import BackendLostError, ConfigError
 from legvision.models.io import read_json, write_json_atomic
+from legvision.models.progress import progress_bar
 
 MANIFEST_FORMAT = "legvision-calibration-campaign/1"
 
@@ -136,33 +137,6 @@ def prepare_campaign_dir(out_dir: Path, manifest: dict, reps: int) -> dict[int, 
         if p.exists():
             done[r] = load_repetition(p, r, manifest["method"])
     return done
-
-
-class Progress:
-    """A one-line progress bar on stderr."""
-
-    def __init__(self, total: int, label: str, enabled: bool = True, start: int = 0):
-        self.total, self.label, self.enabled, self.done = total, label, enabled, start
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-        self.show(force=True)
-
-    def advance(self, k: int = 1):
-        self.done += k
-        self.show(force=self.done >= self.total)
-
-    def show(self, force=False):
-        now = time.perf_counter()
-        if not self.enabled or (not force and now - self._last < 0.1):
-            return
-        self._last = now
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
-                         f"repetitions, {now - self.t0:.1f} s")
-        if self.done >= self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -369,17 +343,18 @@ def _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progr
     done = {} if out_dir is None else prepare_campaign_dir(out_dir, manifest, reps)
     resumed = len(done)
     todo = [r for r in range(reps) if r not in done]
-    bar = Progress(reps, f"calibrate {method} {noise_deg:g} deg", progress, start=resumed)
+    bar = progress_bar(reps, f"calibrate {method} {noise_deg:g} deg", progress, initial=resumed, unit="rep")
 
     def on_done(res):
         done[res["rep"]] = res
         if out_dir is not None:
             write_json_atomic(rep_path(out_dir, res["rep"]), res)
-        bar.advance()
+        bar.update()
 
     t_run = time.perf_counter()
-    backend = (_execute(problem, method, amplitude, seed, todo, workers, client, on_done, path, cfg, address)
-               if todo else "resumed")
+    with bar:
+        backend = (_execute(problem, method, amplitude, seed, todo, workers, client, on_done, path, cfg, address)
+                   if todo else "resumed")
     run_time = time.perf_counter() - t_run
     results = [done[r] for r in range(reps)]
     summary = summarize(problem, method, noise_deg, seed, results)

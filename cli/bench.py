@@ -30,7 +30,7 @@ def run(args) -> int:
     import math
     import sys
 
-    from legvision.cli.common import check_output_folder
+    from legvision.cli.common import claim_output_folder
     from legvision.diagrams.closed_loop import simulate_closed_loop
     from legvision.analysis.bench import benchmark_bare_plant, benchmark_rendered_frames, measure_actuation, time_control_step
     from legvision.models.config import load_config
@@ -46,7 +46,7 @@ def run(args) -> int:
     if args.rendered < 0:
         raise ConfigError(f"--rendered must be a number of frames >= 0, got {args.rendered}")
     if args.out:
-        check_output_folder(args.out)
+        claim_output_folder(args.out, args)
     closed, bare = None, None
     for k in range(args.repeat):
         sys.stderr.write(f"bench: closed loop, run {k + 1}/{args.repeat} ({duration:g} s simulated)\n")

@@ -61,6 +61,7 @@ def add_arguments(p):
 def run(args) -> int:
     from legvision.analysis.calibration import extremal_configurations
     from legvision.analysis.campaign import check_campaign_inputs, run_campaign
+    from legvision.cli.common import claim_output_folder
     from legvision.models.calibration_file import save_calibration
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
@@ -87,6 +88,7 @@ def run(args) -> int:
         problem, design = designed_problem(cfg.geometry, cfg.camera, args.design, args.configurations, args.candidates, seed, noise_deg)
     else:
         problem = extremal_configurations(cfg.geometry, cfg.camera)
+    claim_output_folder(args.out, args)
     result = run_campaign(problem, args.method, noise_deg, reps, seed, out_dir=args.out,
                           workers=args.workers, dask_scheduler=args.dask_scheduler,
                           progress=not args.quiet, config_raw=cfg.as_dict(),
@@ -177,6 +179,7 @@ def run_rendered(args, cfg, seed: int) -> int:
     from legvision.analysis.image_noise import stderr_progress
     from legvision.analysis.rendered_calibration import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images
     from legvision.analysis.render_media import TrackedFramesRecorder
+    from legvision.cli.common import claim_output_folder
     from legvision.diagrams.posed_legs_scene import PosedLegsScene
     from legvision.models.calibration_file import save_calibration
     from legvision.models.errors import ConfigError
@@ -193,7 +196,7 @@ def run_rendered(args, cfg, seed: int) -> int:
         sys.stderr.write(f"calibrate: rendered images are deterministic, one repetition; --reps {args.reps} "
                          "applies to the geometric comparison\n")
     problem = extremal_configurations(cfg.geometry, cfg.camera)
-    out = Path(args.out)
+    out = claim_output_folder(args.out, args)
     manifest = campaign_manifest(problem, args.method, noise_deg, seed, cfg.as_dict(), "rendered")
     if (out / "campaign.json").exists():
         prepare_campaign_dir(out, manifest, 0)  # refuses a folder holding another campaign (writes nothing)

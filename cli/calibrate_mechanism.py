@@ -54,7 +54,7 @@ def run(args) -> int:
 
     from legvision.analysis.mechanism_experiment import run as run_experiment
     from legvision.analysis.mechanism_report import report_markdown
-    from legvision.cli.common import check_output_folder, checked_seed
+    from legvision.cli.common import checked_seed, claim_output_folder
     from legvision.models.config import load_config
     from legvision.models.errors import CalibrationError
     from legvision.models.io import to_json_text, write_json_atomic, write_text_atomic
@@ -65,7 +65,7 @@ def run(args) -> int:
         raise CalibrationError(f"--noise-deg must be a non-negative number, got {noise_deg}")
     seed = checked_seed(cfg, args.seed)
     if args.out:
-        check_output_folder(args.out)
+        claim_output_folder(args.out, args)
     observed = parse_plan(args.legs)
     if args.camera_locations is not None:
         locations = args.camera_locations

@@ -57,7 +57,7 @@ def setup(args, check):
     cfg = load_config(args.config, args.set)
     box = box_from_args(args, cfg.geometry)
     seed = checked_seed(cfg, args.seed)
-    check_output_folder(args.out)
+    claim_output_folder(args.out, args)
     return cfg, box, seed
 
 
@@ -97,6 +97,8 @@ def check_output_folder(out: str | Path, flag: str = "--out") -> None:
     """
 
     out = Path(out)
+    if out.is_symlink() and not out.exists():
+        raise ConfigError(f"{flag} {out} is a symbolic link to {os.readlink(out)}, which does not exist")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{flag} {out} exists and is not a folder")
     parent = out
@@ -116,3 +118,95 @@ def check_output_file(path: str | Path, flag: str = "--out") -> None:
     if path.is_dir():
         raise ConfigError(f"{flag} {path} is a folder; give a file name")
     check_output_folder(path.parent, flag)
+
+
+# --- one consistent set of results per output folder ---------------------------------------------------------
+
+RUN_MARKER = ".legvision-run.json"  # which command wrote the folder's results
+LOCK_NAME = ".legvision.lock"  # flock'ed while a run uses the folder (released by the kernel, even on SIGKILL)
+RESUMABLE = ("calibrate", "reproduce")  # their own manifests decide whether a rerun resumes
+_claimed: list[dict] = []
+
+
+def _results(out: Path) -> list[str]:
+    return sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+
+
+def remove_stale_temp_files(out: Path) -> None:
+    """Temporary files of models.io's atomic writes left by a killed run (only called under the lock)."""
+    for tmp in [*out.glob(".*.tmp"), *out.glob("*/.*.tmp")]:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+
+
+def claim_output_folder(out: str | Path, args, flag: str = "--out") -> Path:
+    """Make `out` this run's folder: checked writable, locked, stale temp files removed, and refused when it
+    holds another run's results unless args.replace (then those results are removed first). The same
+    resumable command (calibrate, reproduce) may reuse its folder: its campaign manifest decides."""
+    import fcntl
+    import json
+    import shutil
+
+    check_output_folder(out, flag)
+    out = Path(out)
+    command = args.command
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    made = [name for name in (LOCK_NAME, RUN_MARKER) if not (out / name).exists()]
+    claim = {"out": out, "created": created, "made": made, "results": None, "fd": None}
+    _claimed.append(claim)
+    fd = os.open(out / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666)
+    claim["fd"] = fd
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        claim["busy"] = True
+        raise ConfigError(f"{flag} {out} is in use by another legvision run (it holds {out / LOCK_NAME})") from None
+    remove_stale_temp_files(out)
+    results = _results(out)
+    previous = None
+    if (out / RUN_MARKER).exists():
+        try:
+            previous = json.loads((out / RUN_MARKER).read_text()).get("command")
+        except (OSError, ValueError, AttributeError):
+            previous = None
+    elif (out / "campaign.json").exists():
+        previous = "calibrate"
+    elif "summary.json" in results:
+        previous = "an earlier legvision version"
+    if results and not (command in RESUMABLE and previous == command):
+        what = f"legvision {previous}" if previous and " " not in previous else (previous or "files not written by legvision")
+        listed = ", ".join(results[:4]) + (", ..." if len(results) > 4 else "")
+        if not getattr(args, "replace", False):
+            raise ConfigError(f"{flag} {out} holds the results of another run ({what}: {listed}); "
+                              "add --replace to replace them, or choose another folder")
+        if previous is None:
+            raise ConfigError(f"{flag} {out} holds files not written by legvision ({listed}); --replace only replaces "
+                              "a legvision run's results: choose another folder")
+        for name in results:
+            path = out / name
+            shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
+        results = []
+    write_json_atomic(out / RUN_MARKER, {"command": command, "pid": os.getpid()})
+    claim["results"] = results
+    return out
+
+
+def release_output_folders(succeeded: bool) -> None:
+    """Unlock the claimed folders; after a failure that wrote nothing, leave them as they were found."""
+    while _claimed:
+        claim = _claimed.pop()
+        out = claim["out"]
+        try:
+            if not succeeded and not claim.get("busy") and (claim["results"] is None or _results(out) == claim["results"]):
+                for name in claim["made"]:
+                    (out / name).unlink(missing_ok=True)
+                if claim["created"] and not any(out.iterdir()):
+                    out.rmdir()
+        except OSError:
+            pass
+        finally:
+            if claim["fd"] is not None:
+                os.close(claim["fd"])

@@ -27,7 +27,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from legvision.cli.common import check_output_folder, checked_seed
+    from legvision.cli.common import checked_seed, claim_output_folder
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
 
@@ -38,7 +38,7 @@ def run(args) -> int:
     cfg = load_config(args.config, args.set)
     seed = checked_seed(cfg, args.seed)
     out = Path(args.out)
-    check_output_folder(out)
+    claim_output_folder(out, args)
 
     import numpy as np
 

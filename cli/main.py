@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
+from legvision.cli.common import release_output_folders
 from legvision.models.errors import EXIT_INTERRUPTED, EXIT_REFUSED, LegvisionError
 
 # (subcommand, module)
@@ -52,18 +54,38 @@ def build_parser() -> argparse.ArgumentParser:
                        help="change one configuration value, e.g. --set controller.gain=2 (repeatable; after --config, "
                             "before the command's own shorthand flags)")
         module.add_arguments(p)
+        if any(action.dest == "out" for action in p._actions):
+            p.add_argument("--replace", action="store_true",
+                           help="--out holds another run's results: remove them first (default: refuse the folder)")
         p.set_defaults(_run=module.run)
     return parser
 
 
+# A comma-separated list of numbers starting with a minus sign ("-15,0,0"), which argparse takes for an option.
+_NEGATIVE_LIST = re.compile(r"^-(\d|\.\d)[\d.eE+-]*(,[-+]?[\d.eE+-]*)+$")
+
+
+def join_negative_lists(argv: list[str]) -> list[str]:
+    """['--goal-rotation-deg', '-15,0,0'] -> ['--goal-rotation-deg=-15,0,0'] (argparse would refuse the first)."""
+    out: list[str] = []
+    for token in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_LIST.match(token):
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_lists(sys.argv[1:] if argv is None else list(argv)))
     if not getattr(args, "_run", None):
         parser.print_help()
         return 0
+    code = None
     try:
-        return int(args._run(args) or 0)
+        code = int(args._run(args) or 0)
+        return code
     except LegvisionError as exc:
         sys.stderr.write(f"legvision {args.command}: error: {exc}\n")
         return exc.exit_code
@@ -74,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write(f"legvision {args.command}: interrupted; results written so far are kept\n")
         return EXIT_INTERRUPTED
+    finally:
+        release_output_folders(succeeded=code is not None and code != EXIT_REFUSED)
 
 
 if __name__ == "__main__":

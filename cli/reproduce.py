@@ -31,7 +31,7 @@ def run(args) -> int:
     from dataclasses import replace
 
     from legvision.analysis.reproduce import ReproduceSettings, reproduce
-    from legvision.cli.common import check_output_folder, checked_seed
+    from legvision.cli.common import checked_seed, claim_output_folder
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
 
@@ -45,7 +45,7 @@ def run(args) -> int:
         raise ConfigError(f"--duration must be a positive number of seconds, got {args.duration}")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
-    check_output_folder(args.out)
+    claim_output_folder(args.out, args)
     check_resume_files(args.out)
     settings = replace(settings,
                        linear_reps=args.reps or settings.linear_reps,

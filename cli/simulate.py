@@ -32,7 +32,7 @@ def add_arguments(p):
                    help="geometric: exact edges + noise model; rendered: VTK images + edge tracker (slow)")
     p.add_argument("--camera-rate", type=float, metavar="HZ", help="camera (and controller) rate (default: config camera.rate_hz = 50, or rendered_rate_hz = 15 with --camera rendered)")
     p.add_argument("--goal-translation", metavar="X,Y,Z", help="goal offset in the start platform frame, m (default: config, 0,0,0.1)")
-    p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0)")
+    p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0; negative values as -15,0,0)")
     p.add_argument("--compare", metavar="SECTION.KEY=V1,V2", help="run once per value (e.g. controller.law=classic,qp or "
                    "trajectory.feed_forward=true,false): each run's results in DIR/<value>/, their leg lengths against "
                    "the stops in DIR/leg_lengths.png and the summaries side by side in DIR/compare.json (no Meshcat)")
@@ -41,6 +41,10 @@ def add_arguments(p):
     p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
     p.add_argument("--no-media", action="store_true", help="with --camera rendered: skip the annotated frames and the GIF")
     p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")
+    p.add_argument("--meshcat-host", metavar="HOST", default=None,
+                   help="interface the Meshcat server listens on (default: localhost only; Meshcat has no "
+                        "authentication, so another host is served with a warning)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
 
 def shorthand_overrides(args) -> list[tuple[str, str, object]]:
@@ -56,6 +60,50 @@ def shorthand_overrides(args) -> list[tuple[str, str, object]]:
              ("scenario", "goal_rotation_deg",
               floats(args.goal_rotation_deg, 3, "--goal-rotation-deg") if args.goal_rotation_deg is not None else None)]
     return [(section, key, value) for section, key, value in flags if value is not None]
+
+
+LOCAL_HOSTS = ("localhost", "127.0.0.1", "::1")
+# Summary line printed on stderr when a run's goal is nearly singular (threshold of N^T's rcond).
+NEAR_SINGULAR_RCOND = 1e-4
+
+
+def make_meshcat(host: str | None, live: bool):
+    """A Meshcat server on `host` (default localhost): Drake's default listens on every interface.
+
+    Drake's Meshcat always runs its server, even when only the recording (StaticHtml) is wanted.
+    """
+    import logging
+    import sys
+
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    if not live:
+        logging.getLogger("drake").setLevel(logging.WARNING)  # no "Meshcat listening" line when only the recording is wanted
+    host = host or "localhost"
+    if host not in LOCAL_HOSTS:
+        print(f"simulate: warning: Meshcat serves {host} without authentication", file=sys.stderr, flush=True)
+    params = MeshcatParams()
+    params.host = host
+    return Meshcat(params)
+
+
+def check_memory(cfg, camera: str) -> None:
+    """Refuse a run whose logged samples (or rendered frames) cannot fit in the memory available."""
+    from legvision.models.config import camera_rate_hz
+    from legvision.models.limits import check_fits
+
+    c = cfg.camera_settings
+    rate = c.rendered_rate_hz if camera == "rendered" else camera_rate_hz(c)
+    samples = cfg.scenario.duration * rate + 1
+    check_fits(samples * SAMPLE_BYTES, f"{samples:.3g} logged samples", "scenario.duration")
+    if camera == "rendered":
+        check_fits(c.width * c.height * PIXEL_BYTES, f"a {c.width} x {c.height} rendered image", "camera.width/camera.height")
+
+
+# Memory a logged camera sample takes (every port, the platform pose; measured about 1.5 kB), and a
+# rendered pixel (RGBA, depth, label and the grey and annotated copies), with a margin.
+SAMPLE_BYTES = 4096
+PIXEL_BYTES = 64
 
 
 def write_results(out, result, summary: dict, cfg, write_html: bool = True) -> None:
@@ -138,7 +186,7 @@ def run(args) -> int:
     import time
     from pathlib import Path
 
-    from legvision.cli.common import check_output_folder
+    from legvision.cli.common import claim_output_folder
     from legvision.models.calibration_file import load_calibration
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
@@ -147,7 +195,8 @@ def run(args) -> int:
     cfg = load_config(args.config, [*args.set, *shorthand_overrides(args)])
     p_CA = load_calibration(args.calibration, cfg)["p_CA"] if args.calibration else None
     out = Path(args.out)
-    check_output_folder(out)  # models.io: tries to write, so it also holds for root and /proc
+    claim_output_folder(out, args)  # writable (tried, so it also holds for root and /proc), locked, this run's
+    check_memory(cfg, args.camera)
 
     from legvision.diagrams.closed_loop import check_scenario, scenario_poses, simulate_closed_loop
 
@@ -155,23 +204,21 @@ def run(args) -> int:
         return run_comparison(args, cfg, p_CA, out)
     # Fail fast (one line, nothing written, no server started) on an impossible scenario.
     start, goal = scenario_poses(cfg)
-    check_scenario(cfg, start, goal, cfg.controller.legs, cfg.p_CA_true if p_CA is None else p_CA)
+    rcond = check_scenario(cfg, start, goal, cfg.controller.legs, cfg.p_CA_true if p_CA is None else p_CA,
+                           camera=args.camera)
+    if rcond < NEAR_SINGULAR_RCOND:
+        print(f"simulate: warning: the goal is nearly singular (N^T sigma_min/sigma_max = {rcond:.1e} < "
+              f"{NEAR_SINGULAR_RCOND:g}): expect leg speeds at their limit", file=sys.stderr, flush=True)
     meshcat = None
     if args.meshcat or not args.no_html:
-        import logging
-
-        from pydrake.geometry import Meshcat
-
-        if not args.meshcat:
-            logging.getLogger("drake").setLevel(logging.WARNING)  # no "Meshcat listening" line when only the recording is wanted
-
-        meshcat = Meshcat()
+        meshcat = make_meshcat(args.meshcat_host, live=args.meshcat)
         if args.meshcat:
             print(f"Meshcat live view: {meshcat.web_url()} (open it now; the run starts in 3 s, in real time)",
                   file=sys.stderr, flush=True)
             time.sleep(3.0)
     result = simulate_closed_loop(
-        cfg, p_CA_estimate=p_CA, camera=args.camera, meshcat=meshcat, record_html=meshcat is not None, progress=True,
+        cfg, p_CA_estimate=p_CA, camera=args.camera, meshcat=meshcat, record_html=meshcat is not None,
+        progress=not args.quiet,
         realtime_rate=1.0 if args.meshcat else None,
     )
     summary = dict(result.summary, calibration_file=args.calibration)
@@ -184,6 +231,21 @@ def run(args) -> int:
             write_servo_media(cfg, result, out)
     except OSError as exc:
         raise ConfigError(f"cannot write the results into {out}: {exc.strerror or exc}") from None
+    if summary["status"] == "diverged":
+        from legvision.models.errors import EXIT_DIVERGED
+
+        if args.json:
+            print(to_json_text(summary), end="")
+        at = summary.get("diverged_at_s")
+        when = f" at t = {at:.3f} s" if at is not None else ""
+        print(f"legvision simulate: diverged{when}: {summary['reason']}; summary.json and the signals up to then "
+              f"in {out}/", file=sys.stderr)
+        return EXIT_DIVERGED
+    if not summary["converged"]:
+        tol = summary["convergence_tolerance"]
+        print(f"simulate: warning: did not converge: final error {summary['final_position_error_mm']:.3g} mm, "
+              f"{summary['final_orientation_error_deg']:.3g} deg (tolerance {tol['position_mm']:g} mm, "
+              f"{tol['orientation_deg']:g} deg)", file=sys.stderr)
     if args.json:
         print(to_json_text(summary), end="")
     else:

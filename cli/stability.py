@@ -63,13 +63,19 @@ def _check(args):
             raise ConfigError(f"--{name.replace('_', '-')} must be at least 1, got {value}")
 
 
+# Peak memory per workspace sample (the draws, the legs seen by the camera, the margins), with a margin.
+STABILITY_SAMPLE_BYTES = 4096
+
+
 def run(args) -> int:
     from legvision.analysis import linearization as lin
     from legvision.analysis import stability as st
     from legvision.cli.common import emit, setup
     from legvision.models.calibration_file import load_calibration
+    from legvision.models.limits import check_fits
 
     cfg, box, seed = setup(args, _check)
+    check_fits(args.samples * STABILITY_SAMPLE_BYTES, f"{args.samples} workspace samples", "--samples")
     g, cam = cfg.geometry, cfg.camera
     noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
     ctrl = cfg.controller

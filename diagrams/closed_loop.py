@@ -16,7 +16,6 @@ settings (`run_structure`): `new_run_context` then `run_and_log`, or `simulate_c
 """
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -34,6 +33,7 @@ from legvision.models.errors import ConfigError, KinematicsError, VisibilityErro
 from legvision.models.hexapod import inverse_kinematics, within_stroke
 from legvision.models.leg_path import PosePath, check_path, path_from_offsets
 from legvision.models.pose import Pose
+from legvision.models.progress import progress_bar
 from legvision.models.so3 import rotation_angle_between
 from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
 from legvision.systems.desired_leg_directions import DesiredLegDirections, desired_leg_directions
@@ -63,6 +63,13 @@ CAMERAS = ("geometric", "rendered")
 AT_STOP_M = 1e-4
 # A run has converged once the platform stays this close to the goal (mm, deg) (convergence_time_s).
 CONVERGED_MM, CONVERGED_DEG = 0.1, 0.01
+# Divergence, checked at every camera sample (docs/cli_robustness.md): the run stops when a ball
+# constraint opens by more than this (m; a sound run stays at micrometres),
+DIVERGED_CONSTRAINT_M = 1e-3
+# when a leg leaves its stroke by more than this (m; the actuation stops a sound run at its ends),
+DIVERGED_STROKE_M = 1e-3
+# when the platform leaves the reachable workspace (below the base plane, or farther from the base
+# centre than the longest leg plus both radii), or when any state is not finite.
 # The tail of a run for the tail_* keys of summary.json: its last 30 % (t >= 7 s of the 10 s default).
 TAIL_FRACTION = 0.3
 
@@ -116,8 +123,21 @@ def goal_conditioning(cfg, goal: Pose, legs, p_CA: np.ndarray) -> float:
     return float(s[-1] / s[0])
 
 
-def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> float:
-    """Raise a LegvisionError naming the cause if the run cannot work; return N^T's rcond at the goal."""
+def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray, camera: str = "geometric") -> float:
+    """Raise a LegvisionError naming the cause if the run cannot work; return N^T's rcond at the goal.
+
+    Checks both poses (stroke, three servoed legs seen, N^T not singular) and, for `camera` "rendered",
+    the gain and plant step against the rendered rate (build_config checks the configured camera's).
+    """
+    if camera == "rendered":
+        c = cfg.camera_settings
+        unstable = cfg.unstable_reason(c.rendered_rate_hz)
+        if unstable and not cfg.controller.allow_unstable:
+            raise ConfigError(f"{unstable.replace(' Hz', ' Hz (camera.rendered_rate_hz)', 1)}; set "
+                              "controller.allow_unstable = true to run it anyway")
+        if cfg.simulation.time_step > 1.0 / c.rendered_rate_hz:
+            raise ConfigError(f"simulation.time_step ({cfg.simulation.time_step} s) exceeds the rendered camera period "
+                              f"({1.0 / c.rendered_rate_hz:.4g} s = 1/camera.rendered_rate_hz)")
     g = cfg.geometry
     for name, pose in (("start", start), ("goal", goal)):
         q, _ = inverse_kinematics(g, pose)
@@ -131,6 +151,12 @@ def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray) -> floa
         n_seen = int(seen[list(legs)].sum())
         if n_seen < 3:
             raise VisibilityError(f"the camera sees only {n_seen} of the servoed legs {list(legs)} at the {name} pose (three needed)")
+    rcond_start = goal_conditioning(cfg, start, legs, p_CA)
+    if rcond_start < SINGULAR_RCOND:
+        raise KinematicsError(
+            f"singular start: the interaction matrix N^T of legs {list(legs)} is rank-deficient at the start pose "
+            f"(sigma_min/sigma_max = {rcond_start:.1e} < {SINGULAR_RCOND:g}); the servo could not move the platform"
+        )
     rcond = goal_conditioning(cfg, goal, legs, p_CA)
     if rcond < SINGULAR_RCOND:
         raise KinematicsError(
@@ -290,6 +316,25 @@ def new_run_context(loop: ClosedLoopDiagram, cfg, goal: Pose | None = None, p_CA
     return context
 
 
+def divergence(geometry, pose: Pose, q: np.ndarray, violation: float) -> str | None:
+    """Why the sampled state shows a run that blew up, or None (thresholds above)."""
+    if not (np.all(np.isfinite(pose.p)) and np.all(np.isfinite(pose.R)) and np.all(np.isfinite(q))
+            and np.isfinite(violation)):
+        return "non-finite state"
+    if violation > DIVERGED_CONSTRAINT_M:
+        return f"ball constraints open by {1e3 * violation:.3g} mm (tolerance {1e3 * DIVERGED_CONSTRAINT_M:g} mm)"
+    out = np.maximum(geometry.stroke_min - q, q - geometry.stroke_max)
+    if np.max(out) > DIVERGED_STROKE_M:
+        i = int(np.argmax(out))
+        return (f"leg {i} at {q[i]:.4f} m, outside its stroke [{geometry.stroke_min}, {geometry.stroke_max}] m "
+                f"by more than {1e3 * DIVERGED_STROKE_M:g} mm")
+    reach = geometry.stroke_max + float(np.max(np.linalg.norm(geometry.p_WA, axis=1))) + float(
+        np.max(np.linalg.norm(geometry.p_EB, axis=1)))
+    if pose.p[2] < 0.0 or np.linalg.norm(pose.p) > reach:
+        return f"platform left the workspace (at {np.round(pose.p, 4).tolist()} m)"
+    return None
+
+
 @dataclass
 class ClosedLoopRun:
     """What `run_and_log` recorded: one row per camera sample, and the timings."""
@@ -301,6 +346,8 @@ class ClosedLoopRun:
     cpu_time_s: float  # the same, process CPU time
     wall_time_with_logging_s: float
     meshcat_html: str | None
+    diverged: str | None = None  # why the run was stopped early (`divergence`), None if it ran to the end
+    diverged_at_s: float | None = None
 
 
 def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress: bool = False,
@@ -330,7 +377,8 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
         loop.visualizer.StartRecording()
     loop_start = time.perf_counter()
     simulator.Initialize()
-    wall, cpu = 0.0, 0.0
+    wall, cpu, diverged = 0.0, 0.0, None
+    bar = progress_bar(n, "simulate", progress, unit="sample")
     for k in range(n):
         start_wall, start_cpu = time.perf_counter(), time.process_time()
         # Read just after the controller's update of sample k (it happens loop.latency_s after).
@@ -342,18 +390,21 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
         poses.append(hexapod.platform_pose(context))
         rows["constraint_violation"][k] = hexapod.constraint_violation(context)
         rows["actuation_tracking_error"][k] = np.max(np.abs(hexapod.actuation.target(actuation_context) - rows["leg_lengths"][k]))
-        if progress and (k % max(1, n // 10) == 0 or k == n - 1):
-            sys.stderr.write(f"\rsimulate: t = {times[k]:6.2f} / {duration:g} s")
-            sys.stderr.flush()
-    if progress:
-        sys.stderr.write("\n")
+        diverged = divergence(hexapod.geometry, poses[-1], rows["leg_lengths"][k], rows["constraint_violation"][k])
+        if diverged is not None:
+            n = k + 1
+            times, rows = times[:n], {name: v[:n] for name, v in rows.items()}
+            break
+        bar.update()
+    bar.close()
     total_wall = time.perf_counter() - loop_start
     html = None
     if recording:
         loop.visualizer.StopRecording()
         loop.visualizer.PublishRecording()
         html = meshcat.StaticHtml()
-    return ClosedLoopRun(times, rows, poses, wall, cpu, total_wall, html)
+    return ClosedLoopRun(times, rows, poses, wall, cpu, total_wall, html, diverged,
+                         float(times[-1]) if diverged else None)
 
 
 def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", meshcat=None,
@@ -380,7 +431,7 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     p_CA = true_p_CA if p_CA_estimate is None else np.asarray(p_CA_estimate, dtype=float).reshape(6, 3)
     start, default_goal = scenario_poses(cfg)
     goal = default_goal if goal is None else goal
-    rcond = check_scenario(cfg, start, goal, legs, p_CA)
+    rcond = check_scenario(cfg, start, goal, legs, p_CA, camera)
     schedule = ctrl.gain_schedule()
     if loop is None:
         loop = build_closed_loop(cfg, goal, p_CA, camera, meshcat, start)
@@ -405,7 +456,11 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
         wall_time_s=run.wall_time_s, real_time_factor=simulated / run.wall_time_s,
         wall_time_with_logging_s=run.wall_time_with_logging_s, cpu_time_s=run.cpu_time_s,
         cpu_real_time_factor=simulated / max(run.cpu_time_s, 1e-9),
+        status="diverged" if run.diverged else "done", reason=run.diverged, diverged_at_s=run.diverged_at_s,
     ))
+    unstable = cfg.unstable_reason(loop.rate_hz)
+    if unstable and run.diverged is None and not result.summary["converged"]:
+        result.summary.update(status="diverged", reason=f"{unstable}; did not converge")
     return result
 
 
@@ -476,9 +531,14 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
     slope = fitted_log_slope(result.times, result.E_sq)
     status = ServoStatus(result.signals["servo_status"].T).code
     q = result.leg_lengths
+    position_mm = float(1e3 * np.linalg.norm(final.p - goal.p))
+    orientation_deg = float(np.rad2deg(rotation_angle_between(final.R, goal.R)))
+    tol = cfg.scenario
     return {
-        "final_position_error_mm": float(1e3 * np.linalg.norm(final.p - goal.p)),
-        "final_orientation_error_deg": float(np.rad2deg(rotation_angle_between(final.R, goal.R))),
+        "converged": bool(position_mm <= tol.converged_position_mm and orientation_deg <= tol.converged_orientation_deg),
+        "convergence_tolerance": {"position_mm": tol.converged_position_mm, "orientation_deg": tol.converged_orientation_deg},
+        "final_position_error_mm": position_mm,
+        "final_orientation_error_deg": orientation_deg,
         "final_error_norm_sq": float(result.E_sq[-1]),
         **tail_errors(result.times, result.platform_poses, goal),
         **stroke_and_law_summary(cfg, result),

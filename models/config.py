@@ -86,7 +86,8 @@ class CameraConfig:
 class NoiseConfig:
     """The edge noise of Section VI-A: each edge's unit vector rotated by a random angle about a random axis."""
 
-    amplitude_deg: float = _field(0.0, "maximal rotation angle of each edge's unit vector, deg", minimum=0.0)
+    amplitude_deg: float = _field(0.0, "maximal rotation angle of each edge's unit vector, deg (at most 180)", minimum=0.0,
+                                  maximum=180.0)
     seed: int = _field(0, "random seed of every draw", minimum=0)
 
 
@@ -108,6 +109,8 @@ class ControllerConfig:
                                     minimum=0.0, maximum=1.0)
     singularity_measure: Literal["N", "D_inv"] = _field("N", "qp: N = N^T of the servoed legs (eq. 29), D_inv = eq. (13)")
     qp_solver: Literal["osqp", "clarabel"] = _field("osqp", "qp: the Drake-shipped solver (docs/constrained_servo.md)")
+    allow_unstable: bool = _field(False, "accept a gain the sampled loop cannot follow (lambda T >= 2, or gain_inf > "
+                                         "gain_zero); such a run reports diverged unless it converges")
 
     def gain_schedule(self) -> GainSchedule:
         return GainSchedule(self.gain, self.adaptive, self.gain_zero, self.gain_inf, self.slope_zero)
@@ -125,6 +128,8 @@ class ScenarioConfig:
                                                            "(all legs at q_min), in its frame, m", length=3)
     start_rotation_deg: tuple[float, float, float] = _field((0.0, 0.0, 0.0), "roll, pitch, yaw of the start "
                                                             "relative to the home pose, deg", length=3)
+    converged_position_mm: float = _field(1.0, "summary 'converged': final platform position error at most this, mm", positive=True)
+    converged_orientation_deg: float = _field(0.1, "summary 'converged': final orientation error at most this, deg", positive=True)
 
 
 @dataclass(frozen=True)
@@ -415,6 +420,23 @@ class Config:
         offset = Pose(rotation_from_rpy(np.deg2rad(s.goal_rotation_deg)), np.asarray(s.goal_translation, dtype=float))
         return start @ offset
 
+    def unstable_reason(self, rate_hz: float) -> str | None:
+        """Why the gain cannot be followed by the loop sampled at `rate_hz`, or None.
+
+        Sampled at T = 1/rate, eq. (28) gives e_{k+1} = (1 - lambda T) e_k: stable iff 0 < lambda T < 2.
+        ViSP's adaptive lambda(x) = (l0 - linf) exp(-l0' x / (l0 - linf)) + linf is negative for large
+        errors when linf > l0, and its largest value is l0.
+        """
+        k = self.controller
+        if k.adaptive and k.gain_inf > k.gain_zero:
+            return (f"controller.gain_inf ({k.gain_inf}) > controller.gain_zero ({k.gain_zero}): the adaptive gain turns "
+                    "negative for large errors")
+        lam, key = (k.gain_zero, "controller.gain_zero") if k.adaptive else (k.gain, "controller.gain")
+        if lam / rate_hz >= 2.0:
+            return (f"{key} = {lam} at {rate_hz:g} Hz gives lambda T = {lam / rate_hz:.3g} >= 2, the bound of the "
+                    f"sampled loop (keep {key} < {2.0 * rate_hz:g})")
+        return None
+
     def with_overrides(self, overrides) -> Config:
         """This configuration with `section.key=value` overrides (strings, or (section, key, value) triples), re-validated."""
         return build_config(_apply(self.settings, _overrides_as_tables(overrides)), self.source)
@@ -512,6 +534,8 @@ def build_config(settings: Settings, source: str = "defaults") -> Config:
         stroke_max=r.stroke_max,
         leg_radius=r.leg_radius,
     )
+    _check_sampling(settings)
+    _check_leg_overlap(geometry, r.leg_radius)
     several = len(settings.camera) > 1
     models = tuple(camera_model(c, f"camera[{i}]" if several else "camera") for i, c in enumerate(settings.camera))
     try:
@@ -524,7 +548,41 @@ def build_config(settings: Settings, source: str = "defaults") -> Config:
             f"camera: {'the cameras together see' if several else 'sees'} only {int(seen.sum())} of the six legs "
             "at the home pose (check camera.position, camera.target and the intrinsics)"
         )
-    return Config(settings, geometry, models[0], source, models)
+    config = Config(settings, geometry, models[0], source, models)
+    unstable = config.unstable_reason(camera_rate_hz(settings.camera[0]))
+    if unstable and not k.allow_unstable:
+        raise ConfigError(f"{unstable}; set controller.allow_unstable = true to run it anyway")
+    return config
+
+
+def camera_rate_hz(c: CameraConfig) -> float:
+    """The sampling rate of a camera of its kind (geometric: rate_hz; rendered: rendered_rate_hz)."""
+    return c.rendered_rate_hz if c.kind == "rendered" else c.rate_hz
+
+
+def _check_sampling(settings: Settings) -> None:
+    """The plant step must resolve every camera period, and the run must last one period at least."""
+    step, duration = settings.simulation.time_step, settings.scenario.duration
+    for i, c in enumerate(settings.camera):
+        key = "camera.rendered_rate_hz" if c.kind == "rendered" else "camera.rate_hz"
+        key = key if len(settings.camera) == 1 else key.replace("camera.", f"camera[{i}].")
+        period = 1.0 / camera_rate_hz(c)
+        if step > period * (1 + 1e-9):
+            raise ConfigError(f"simulation.time_step ({step} s) exceeds the camera period ({period:.4g} s = 1/{key}): "
+                              "the plant would step over camera samples")
+        if duration < period * (1 - 1e-9):
+            raise ConfigError(f"scenario.duration ({duration} s) is shorter than one camera period ({period:.4g} s = 1/{key})")
+
+
+def _check_leg_overlap(geometry: HexapodGeometry, radius: float) -> None:
+    """Two legs whose axes start closer than one leg radius overlap (robot.leg_radius against the joints)."""
+    for name, points in (("base", geometry.p_WA), ("platform", geometry.p_EB)):
+        d = np.linalg.norm(points[:, None] - points[None], axis=-1)
+        d[np.diag_indices(6)] = np.inf
+        if radius > d.min():
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            raise ConfigError(f"robot.leg_radius ({radius} m) exceeds the distance between the {name} joints of legs "
+                              f"{i} and {j} ({d.min():.4g} m): the leg cylinders would overlap")
 
 
 def merge_and_validate(user: dict[str, Any], source: str = "defaults", overrides=None) -> Config:

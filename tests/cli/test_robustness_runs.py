@@ -151,3 +151,42 @@ def test_a_calibration_made_for_this_robot_and_camera_is_accepted(tmp_path):
     _input_files(tmp_path)
     data = load_calibration(tmp_path / "good.json", load_config())
     assert abs(data["p_CA"] - _true_p_CA()).max() == 0.0
+
+
+# --- one consistent set of results per output folder (item 8) --------------------------------------------
+
+
+def test_a_rerun_replaces_the_whole_previous_set_or_is_refused(tmp_path):
+    out = tmp_path / "o"
+    assert legvision("simulate", "--duration", "0.1", "--out", out).returncode == 0
+    assert (out / "meshcat_recording.html").exists()
+    one_line(legvision("simulate", "--duration", "0.1", "--no-html", "--out", out), 2,
+             "holds the results of another run (legvision simulate", "--replace")
+    one_line(legvision("calibrate", "--out", out), 2, "legvision simulate")  # would overwrite summary.json
+    proc = legvision("simulate", "--duration", "0.1", "--no-html", "--replace", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert not (out / "meshcat_recording.html").exists()  # the earlier run's recording went with it
+
+
+def test_replace_never_removes_files_legvision_did_not_write(tmp_path):
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "thesis.tex").write_text("mine")
+    one_line(legvision("calibrate", "--replace", "--out", tmp_path / "o"), 2, "not written by legvision")
+    assert (tmp_path / "o" / "thesis.tex").read_text() == "mine"
+
+
+def test_a_folder_in_use_is_refused_and_stale_temp_files_are_cleaned(tmp_path):
+    import fcntl
+
+    out = tmp_path / "o"
+    assert legvision("calibrate", "--out", out, "--quiet").returncode == 0
+    stale = out / ".summary.json.k3j2.tmp"  # what a SIGKILL during models.io's atomic write leaves
+    stale.write_text("{")
+    with open(out / ".legvision.lock") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        one_line(legvision("calibrate", "--reps", "2", "--out", out, "--quiet"), 2, "in use by another legvision run")
+    assert stale.exists()
+    proc = legvision("calibrate", "--reps", "2", "--out", out, "--quiet", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["repetitions_resumed"] == 1  # a campaign keeps resuming in its folder
+    assert not stale.exists()

@@ -100,10 +100,11 @@ def test_bad_scenarios_raise_a_clear_error(cfg):
         check_scenario(cfg, start, start @ type(start)(np.eye(3), [0, 0, 0.3]), range(6), p_CA)
     with pytest.raises(ConfigError, match="at least three"):
         simulate_closed_loop(cfg.with_overrides(["controller.legs=[0, 1]"]))
-    # All legs parallel (B_i right above A_i) at the goal: translation along them is invisible to N^T.
+    # All legs parallel (B_i right above A_i): translation along them is invisible to N^T; the start
+    # (all legs at q_min) is checked first and is parallel too.
     parallel = merge_and_validate({"robot": {"platform_radius": 0.27, "platform_half_angle_deg": 55.75},
                                    "scenario": {"goal_rotation_deg": [0.0, 0.0, 0.0]}})
-    with pytest.raises(KinematicsError, match="singular goal"):
+    with pytest.raises(KinematicsError, match="singular start"):
         simulate_closed_loop(parallel.with_overrides(["scenario.duration=0.1"]))
 
 
