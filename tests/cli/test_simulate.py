@@ -74,4 +74,4 @@ def test_singular_goal_from_a_config_file(tmp_path, capsys):
     config.write_text("[robot]\nplatform_radius = 0.27\nplatform_half_angle_deg = 55.75\n"
                       "[scenario]\ngoal_rotation_deg = [0.0, 0.0, 0.0]\n")
     assert main(["simulate", "--config", str(config), "--out", str(tmp_path / "run")]) == 2
-    assert "singular goal" in capsys.readouterr().err
+    assert "singular start" in capsys.readouterr().err  # parallel legs: the start (checked first) is singular too
