@@ -39,6 +39,9 @@ MANIFEST_FORMAT = "legvision-calibration-campaign/1"
 
 
 PATHS = ("kinematic", "diagram")
+# Levenberg-Marquardt iterations of the refined estimator; a repetition that used them all is reported
+# (summary "repetitions_at_iteration_cap"): it stopped at the cap, not at its convergence test.
+REFINED_MAX_ITERATIONS = 50
 
 
 def repetition_seed(seed: int, rep: int) -> int:
@@ -68,7 +71,8 @@ def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: floa
     visible = partial_mask(problem.visible)  # eq. (39) per leg: only the (configuration, leg) pairs seen
     est = estimate_linear(edges, g.leg_radius, visible)
     if method == "refined":
-        est = estimate_refined(edges, q, g.leg_radius, amplitude_rad, initial=est, p_WA_design=g.p_WA, visible=visible)
+        est = estimate_refined(edges, q, g.leg_radius, amplitude_rad, initial=est, p_WA_design=g.p_WA, visible=visible,
+                               max_iterations=REFINED_MAX_ITERATIONS)
     err = est.p_CA - problem.p_CA_true
     result = {"rep": rep, "method": method, "p_CA": est.p_CA, "p_CA_std": est.p_CA_std,
               "point_error_m": np.linalg.norm(err, axis=1), "max_component_error_m": float(np.max(np.abs(err)))}
@@ -388,4 +392,7 @@ def summarize(problem: CalibrationProblem, method: str, noise_deg: float, seed: 
         "crlb_rms_point_error_mm": 1e3 * bound_rms,
         "rms_over_crlb": rms / bound_rms if bound_rms > 0 else None,
         "median_reported_std_mm": 1e3 * float(np.median(np.linalg.norm([r["p_CA_std"] for r in results], axis=-1))),
+        **({"iteration_cap": REFINED_MAX_ITERATIONS,
+            "repetitions_at_iteration_cap": sum(int(r.get("iterations", 0)) >= REFINED_MAX_ITERATIONS for r in results)}
+           if method == "refined" else {}),
     }

@@ -138,6 +138,10 @@ def run_design_curve(args, cfg, seed: int, noise_deg: float) -> int:
 
 
 def _report(args, s: dict, problem) -> None:
+    capped = s.get("repetitions_at_iteration_cap")
+    if capped:
+        sys.stderr.write(f"calibrate: warning: {capped} of {s['reps']} refined repetitions stopped at the iteration cap "
+                         f"({s['iteration_cap']}) before converging\n")
     if args.json:
         from legvision.models.io import to_json_text
 

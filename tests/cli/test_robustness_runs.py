@@ -190,3 +190,13 @@ def test_a_folder_in_use_is_refused_and_stale_temp_files_are_cleaned(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["repetitions_resumed"] == 1  # a campaign keeps resuming in its folder
     assert not stale.exists()
+
+
+def test_a_refined_estimate_stopped_at_its_iteration_cap_says_so(tmp_path):
+    """At 1 deg of noise the bundle adjustment uses all its iterations (issue 17: 20-34x above its bound)."""
+    proc = legvision("calibrate", "--method", "refined", "--noise-deg", "1", "--quiet", "--json", "--out", tmp_path / "o")
+    line = one_line(proc, 0, "warning", "iteration cap (50)")
+    s = json.loads(proc.stdout)
+    assert s["iteration_cap"] == 50 and s["repetitions_at_iteration_cap"] == 1, line
+    rep = json.loads((tmp_path / "o" / "reps" / "rep_000000.json").read_text())
+    assert rep["iterations"] == 50
