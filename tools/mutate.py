@@ -184,7 +184,7 @@ def _scratch_copy(destination: Path) -> None:
         (package / layer).symlink_to(destination / layer, target_is_directory=True)
 
 
-def _run_tests(scratch: Path, tests: list[str], timeout: float) -> tuple[str, float]:
+def _run_tests(scratch: Path, tests: list[str], timeout: float, report_failure: bool = False) -> tuple[str, float]:
     env = {**os.environ, "PYTHONPATH": str(scratch / "_import_path"), "MPLBACKEND": "Agg"}
     start = time.perf_counter()
     try:
@@ -192,6 +192,8 @@ def _run_tests(scratch: Path, tests: list[str], timeout: float) -> tuple[str, fl
                               env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - start
+    if report_failure and proc.returncode != 0:
+        print("\n".join(proc.stdout.splitlines()[-15:]), file=sys.stderr)
     return ("survived" if proc.returncode == 0 else "caught"), time.perf_counter() - start
 
 
@@ -269,7 +271,7 @@ def main(argv=None) -> int:
             tests = tests_for(module)
             key = " ".join(tests)
             if key not in baseline:
-                status, seconds = _run_tests(scratch, tests, timeout=3600)
+                status, seconds = _run_tests(scratch, tests, timeout=3600, report_failure=True)
                 if status != "survived":
                     print(f"mutate: the clean tests fail for {m.module} ({key}); skipping its mutants", file=sys.stderr)
                     baseline[key] = -1.0
