@@ -68,7 +68,7 @@ def test_ctrl_c_stops_a_big_pool_campaign_in_one_line_keeping_its_chunks(tmp_pat
     workers = _children(proc.pid)
     assert len(workers) >= 2
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole process group
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=240)  # a loaded 2-core machine (CI beside other jobs) needs more than a minute
     lines = err.strip().splitlines()
     assert proc.returncode == 130 and len(lines) == 1 and "interrupted" in lines[0], err
     time.sleep(0.5)
