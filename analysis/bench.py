@@ -154,7 +154,8 @@ def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = 
     cam = add_rendered_leg_camera(builder, hexapod, cfg, start_pose=start, region_of_interest=region_of_interest)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    tracker, tracker_context = cam.tracker, cam.tracker.GetMyContextFromRoot(context)
+    tracker, tracker_context = cam.tracker, cam.tracker.GetMyMutableContextFromRoot(context)
+    frame = tracker.CreateDefaultContext()  # receives each frame's update
     image_port = tracker.get_input_port(0)
     w = rotvec_from_rotation(goal.R @ start.R.T)
     render_s, track_s, errors, share = [], [], [], []
@@ -165,9 +166,9 @@ def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = 
         t0 = time.perf_counter()
         image = image_port.Eval(tracker_context)
         t1 = time.perf_counter()
-        update = tracker.EvalUniquePeriodicDiscreteUpdate(tracker_context)  # tracks the (cached) image
+        tracker.CalcForcedUnrestrictedUpdate(tracker_context, frame.get_mutable_state())  # tracks the (cached) image
         t2 = time.perf_counter()
-        tracker_context.SetDiscreteState(update.value())
+        tracker_context.SetStateAndParametersFrom(frame)
         render_s.append(t1 - t0)
         track_s.append(t2 - t1)
         share.append(image.width() * image.height() / (cfg.camera.width * cfg.camera.height))

@@ -29,7 +29,7 @@ from legvision.models.hexapod import leg_lengths, within_stroke
 from legvision.models.noise import perturb_unit_vectors
 from legvision.models.pose import Pose, small_motion
 from legvision.models.so3 import angle_between, rotation_from_rotvec
-from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+from legvision.models.leg_edge_tracking import LegEdgeTracking, TrackerSettings
 
 FULLY_VISIBLE = 0.99  # share of the tube's silhouette showing its own label
 
@@ -93,14 +93,14 @@ def measure_frames(cfg, poses, rng, progress=None, scene=None) -> FrameRecords:
 
     scene = scene or PosedLegsScene(cfg)
     g, cam = cfg.geometry, cfg.camera
-    core = LegEdgeTrackerCore(g, cam, TrackerSettings(observed_length=scene.observed_length))
+    tracking = LegEdgeTracking(g, cam, TrackerSettings(observed_length=scene.observed_length))
     rec = FrameRecords([], [], [], [], [], [], [], [])
     for k, X in enumerate(poses):
-        core.reset(small_motion(X, rng))
+        memory = tracking.start(small_motion(X, rng))
         t0 = time.perf_counter()
         rgba = scene.render(X)
         t1 = time.perf_counter()
-        res = core.track(rgba)
+        _, res = tracking.track(memory, rgba)
         t2 = time.perf_counter()
         rec.render_s.append(t1 - t0)  # posing the plant + the colour render, as in the closed loop
         rec.track_s.append(t2 - t1)

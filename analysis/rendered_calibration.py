@@ -17,7 +17,7 @@ from legvision.analysis.calibration import (
 from legvision.analysis.campaign import run_campaign, summarize
 from legvision.diagrams.posed_legs_scene import PosedLegsScene
 from legvision.models.errors import CalibrationError
-from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+from legvision.models.leg_edge_tracking import LegEdgeTracking, TrackerSettings
 
 FULLY_VISIBLE = 0.99  # share of the tube's silhouette showing its own label
 
@@ -31,13 +31,12 @@ def rendered_extremal_edges(cfg, problem, scene=None, progress=None, on_frame=No
     """
 
     scene = scene or PosedLegsScene(cfg)
-    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
+    tracking = LegEdgeTracking(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
     edges = np.zeros((problem.n, 6, 2, 3))
     tracked = np.zeros((problem.n, 6), bool)
     for k, X in enumerate(problem.X_WE):
-        core.reset(X)
         rgba = scene.render(X)
-        res = core.track(rgba)
+        _, res = tracking.track(tracking.start(X), rgba)
         edges[k], tracked[k] = res.edges, res.valid
         if on_frame:
             on_frame(k, rgba, res)

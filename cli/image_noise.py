@@ -81,12 +81,11 @@ def run(args) -> int:
 
 
 def _annotated(cfg, scene, X, path, annotate_frame, write_png):
-    from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+    from legvision.models.leg_edge_tracking import LegEdgeTracking, TrackerSettings
 
-    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
-    core.reset(X)
+    tracking = LegEdgeTracking(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
     rgba = scene.render(X)
-    res = core.track(rgba)
+    _, res = tracking.track(tracking.start(X), rgba)
     write_png(path, annotate_frame(rgba, cfg, res.edges, res.valid, scene.observed_length, "tracked edges (green)"))
 
 

@@ -2,7 +2,8 @@
 
 `add_rendered_leg_camera(builder, hexapod, cfg)` is a drop-in for `LegCamera` (docs/interfaces.md):
 its `leg_edges` (36, h^e in C oriented outwards as models.lines.cylinder_edges, zeros where
-invalid) and `leg_visibility` (6) come from real pixels through `systems.leg_edge_tracker`.
+invalid) and `leg_visibility` (6) come from real pixels through `systems.leg_edge_tracker` (the
+algorithm: models.leg_edge_tracking).
 
 Lighting (measured, ../shared/DESIGN.md): VTK's default headlight darkens cylinder rims and shifts the
 visible edge inwards, so the renderer uses a light background and two directional world lights.
@@ -35,8 +36,9 @@ from pydrake.math import RigidTransform
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from legvision.models.camera import CameraModel
+from legvision.models.leg_edge_tracking import TrackerSettings
 from legvision.models.pose import Pose
-from legvision.systems.leg_edge_tracker import LegEdgeTracker, TrackerSettings
+from legvision.systems.leg_edge_tracker import LegEdgeTracker
 from legvision.systems.region_of_interest_camera import RegionOfInterestCamera
 
 RENDERER_NAME = "legvision_vtk"

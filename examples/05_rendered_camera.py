@@ -1,7 +1,7 @@
 """05 - A rendered camera image, the leg-edge tracker, and eq. (17) from real pixels (issue 7).
 
 PosedLegsScene poses the multibody hexapod and renders it with Drake's RenderEngineVtk (headless)
-through the same RgbdSensor as diagrams.rendered_camera. LegEdgeTrackerCore finds each leg's two
+through the same RgbdSensor as diagrams.rendered_camera. LegEdgeTracking finds each leg's two
 edges (Canny in a band around the prediction, robust line fit); we compare them with the exact
 edges of eq. (15)-(16), turn them into leg directions (eq. 17) and save an annotated PNG.
 
@@ -19,7 +19,7 @@ from legvision.diagrams.posed_legs_scene import PosedLegsScene
 from legvision.models.camera import observe_legs
 from legvision.models.config import load_config
 from legvision.models.lines import direction_from_edges
-from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings
+from legvision.models.leg_edge_tracking import LegEdgeTracking, TrackerSettings
 
 out_dir = Path(sys.argv[1] if len(sys.argv) > 1 else "results/examples")
 cfg = load_config()
@@ -31,9 +31,9 @@ print(f"rendered {rgba.shape[1]}x{rgba.shape[0]} image of the goal pose")
 
 # The tracker predicts each edge from its last estimate: start it from a slightly different pose,
 # as if the platform had moved during one camera period.
-tracker = LegEdgeTrackerCore(robot, camera, TrackerSettings(observed_length=scene.observed_length))
-tracker.reset(small_motion(X_WE, np.random.default_rng(cfg.seed)))
-tracked = tracker.track(rgba)
+tracking = LegEdgeTracking(robot, camera, TrackerSettings(observed_length=scene.observed_length))
+memory = tracking.start(small_motion(X_WE, np.random.default_rng(cfg.seed)))
+memory, tracked = tracking.track(memory, rgba)
 
 exact = observe_legs(robot, camera, X_WE)
 up_C = camera.X_CW.rotate(np.array([0.0, 0.0, 1.0]))  # legs rise from A_i to B_i: the sign of eq. (17)

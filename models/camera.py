@@ -7,7 +7,7 @@ l = K^-T h_dir, i.e. l_0 col + l_1 row + l_2 = 0, scaled so that (l_0, l_1) is a
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -61,6 +61,11 @@ class CameraModel:
     @property
     def X_CW(self) -> Pose:
         return self.X_WC.inverse()
+
+    def region(self, region) -> "CameraModel":
+        """The camera whose image is the rectangle (col, row, width, height) of this camera's image."""
+        c0, r0, w, h = (int(v) for v in region)
+        return replace(self, width=w, height=h, cx=self.cx - c0, cy=self.cy - r0)
 
     def project(self, p_C: np.ndarray) -> np.ndarray:
         """Pixel coordinates (col, row) of points (..., 3) in C; NaN behind the camera."""

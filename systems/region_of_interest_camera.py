@@ -4,11 +4,9 @@ Software rendering (VTK, llvmpipe) costs about 40 ns per pixel even for an empty
 docs/image_loop.md), and the leg-edge tracker only looks at bands around the legs it predicts. Like
 the ROI read-out of industrial cameras, this system renders only the requested rectangle of the
 full image: a render camera with the same focal lengths and the principal point shifted by the
-rectangle's origin gives exactly the full image's pixels there.
+rectangle's origin (models.camera.CameraModel.region) gives exactly the full image's pixels there.
 """
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 from pydrake.common.value import Value
@@ -19,47 +17,25 @@ from pydrake.systems.sensors import ImageRgba8U
 from legvision.models.camera import CameraModel
 
 
-def region_camera(camera: CameraModel, region) -> CameraModel:
-    """The camera whose image is the rectangle (col, row, width, height) of `camera`'s image."""
+class RegionOfInterestCamera(LeafSystem):
+    """query_object + region (col, row, width, height) -> color_image (ImageRgba8U of the region's size).
 
-    c0, r0, w, h = (int(v) for v in region)
-    return dataclasses.replace(camera, width=w, height=h, cx=camera.cx - c0, cy=camera.cy - r0)
+    Args:
+        camera: the full camera (intrinsics, X_WC).
+        render_camera: callable CameraModel -> ColorRenderCamera (renderer name, pixel convention).
+        parent_frame_id: the SceneGraph frame X_WC is given in (the world).
+    """
 
+    def __init__(self, camera: CameraModel, render_camera, parent_frame_id):
+        super().__init__()
+        self._camera, self._render_camera, self._frame = camera, render_camera, parent_frame_id
+        self._X_PC = camera.X_WC.to_drake()
+        self._query = self.DeclareAbstractInputPort("query_object", Value(QueryObject()))
+        self._region = self.DeclareVectorInputPort("region", 4)
+        self.DeclareAbstractOutputPort("color_image", lambda: Value(ImageRgba8U(camera.width, camera.height)),
+                                       self._render, {self.all_input_ports_ticket()})
 
-def _make_leaf_system():
-
-    class RegionOfInterestCamera(LeafSystem):
-        """query_object + region (col, row, width, height) -> color_image (ImageRgba8U of the region's size).
-
-        Args:
-            camera: the full camera (intrinsics, X_WC).
-            render_camera: callable CameraModel -> ColorRenderCamera (renderer name, pixel convention).
-            parent_frame_id: the SceneGraph frame X_WC is given in (the world).
-        """
-
-        def __init__(self, camera: CameraModel, render_camera, parent_frame_id):
-            super().__init__()
-            self._camera, self._render_camera, self._frame = camera, render_camera, parent_frame_id
-            self._X_PC = camera.X_WC.to_drake()
-            self._query = self.DeclareAbstractInputPort("query_object", Value(QueryObject()))
-            self._region = self.DeclareVectorInputPort("region", 4)
-            self.DeclareAbstractOutputPort("color_image", lambda: Value(ImageRgba8U(camera.width, camera.height)),
-                                           self._render, {self.all_input_ports_ticket()})
-            self.renders = 0
-
-        def _render(self, context, output):
-            region = np.round(self._region.Eval(context)).astype(int)
-            query = self._query.Eval(context)
-            image = query.RenderColorImage(self._render_camera(region_camera(self._camera, region)), self._frame, self._X_PC)
-            output.set_value(image)
-            self.renders += 1
-
-    return RegionOfInterestCamera
-
-
-def __getattr__(name):  # built on first use so importing this module stays Drake-free
-    if name == "RegionOfInterestCamera":
-        cls = _make_leaf_system()
-        globals()["RegionOfInterestCamera"] = cls
-        return cls
-    raise AttributeError(name)
+    def _render(self, context, output):
+        region = np.round(self._region.Eval(context)).astype(int)
+        query = self._query.Eval(context)
+        output.set_value(query.RenderColorImage(self._render_camera(self._camera.region(region)), self._frame, self._X_PC))

@@ -14,7 +14,7 @@ pytest.importorskip("pydrake")
 from legvision.analysis import image_noise  # noqa: E402
 from legvision.models.pose import small_motion  # noqa: E402
 from legvision.diagrams.posed_legs_scene import Occluder, PosedLegsScene  # noqa: E402
-from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings  # noqa: E402
+from legvision.models.leg_edge_tracking import LegEdgeTracking, TrackerSettings, memory_from_edges  # noqa: E402
 
 
 def angle_deg(a, b):
@@ -38,10 +38,9 @@ def scene(cfg):
 
 
 def tracked(cfg, scene, X, start):
-    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
-    core.reset(start)
+    tracking = LegEdgeTracking(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
     rgba, labels = scene.render(X, label=True)
-    return core.track(rgba), labels
+    return tracking.track(tracking.start(start), rgba)[1], labels
 
 
 def test_fully_visible_legs_within_a_fifth_of_a_degree(cfg, scene):
@@ -120,7 +119,7 @@ def test_rendered_camera_in_a_diagram_is_a_drop_in_for_leg_camera(cfg):
     visibility = cam.leg_visibility_output.Eval(tracker_context)
     uncertainty = cam.leg_edge_uncertainty_output.Eval(tracker_context)
     assert edges.shape == (36,) and visibility.shape == (6,) and uncertainty.shape == (12,)
-    assert cam.tracker.frames in (2, 3)  # 20 Hz over 0.12 s: frames at 0, 0.05, 0.10
+    assert cam.tracker.memory(tracker_context).frames in (2, 3)  # 20 Hz over 0.12 s: frames at 0, 0.05, 0.10
     obs = observe_legs(cfg.geometry, cfg.camera, hexapod.platform_pose(context))
     assert np.all(visibility == 1.0)
     assert np.mean(angle_deg(edges.reshape(6, 2, 3), obs.edges)) < 0.05
@@ -183,6 +182,9 @@ def test_region_of_interest_camera_renders_the_pixels_of_the_full_image(cfg):
     source = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
     builder.Connect(source.get_output_port(), hexapod.command_input)
     cam = add_rendered_leg_camera(builder, hexapod, cfg)
+    renders = []
+    make_render_camera = cam.region_camera._render_camera
+    cam.region_camera._render_camera = lambda camera: renders.append(camera) or make_render_camera(camera)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
     X = poses(cfg)[1]
@@ -196,20 +198,20 @@ def test_region_of_interest_camera_renders_the_pixels_of_the_full_image(cfg):
     assert crop.shape == (h, w, 4)
     diff = np.abs(crop.astype(int) - full[r0:r0 + h, c0:c0 + w].astype(int))
     assert np.mean(diff) < 0.5 and np.percentile(diff, 99.9) <= 8  # same pixels (rasterization ties aside)
-    assert cam.region_camera.renders == 1
+    assert len(renders) == 1 and (renders[0].width, renders[0].height) == (w, h)  # one render, of the region only
 
 
 def test_a_leg_unknown_at_the_start_is_acquired_in_rendered_images(cfg, scene):
     """As if leg 3 were out of view at the start: found by the cone search once the platform moved (VTK image)."""
     home, mid, _ = poses(cfg)
-    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
-    core.reset(home)  # leg 3's search cone: about its direction at home
+    tracking = LegEdgeTracking(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
+    start_u_C = tracking.start(home).start_u_C  # leg 3's search cone: about its direction at home
     known = np.ones(6, bool)
     known[3] = False
     near = observe_legs(cfg.geometry, cfg.camera, small_motion(mid, np.random.default_rng(0))).edges
-    core.reset_edges(np.where(known[:, None, None], near, np.nan), known)  # the others tracked near mid
-    assert np.degrees(np.arccos(core.start_u_C[3] @ observe_legs(cfg.geometry, cfg.camera, mid).u_C[3])) > 2.0
-    res = core.track(scene.render(mid))
+    memory = memory_from_edges(near, known, start_u_C)  # the others tracked near mid
+    assert np.degrees(np.arccos(start_u_C[3] @ observe_legs(cfg.geometry, cfg.camera, mid).u_C[3])) > 2.0
+    memory, res = tracking.track(memory, scene.render(mid))
     exact = observe_legs(cfg.geometry, cfg.camera, mid).edges
-    assert res.valid[3] and core.known[3]
+    assert res.valid[3] and memory.known[3]
     assert np.max(angle_deg(res.edges[3], exact[3])) < 0.2
