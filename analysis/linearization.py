@@ -23,9 +23,9 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from scipy.optimize import linear_sum_assignment
 
-from legvision.analysis.stability import stacked_N_T
+from legvision.analysis.stability import condition_margins, controller_leg_lengths, legs_in_camera, stacked_N_T
 from legvision.diagrams.closed_loop import ClosedLoopDiagram, build_closed_loop, new_run_context
-from legvision.models.errors import ConfigError
+from legvision.models.errors import ConfigError, KinematicsError
 from legvision.models.camera import CameraModel
 from legvision.models.hexapod import HexapodGeometry, forward_kinematics, inverse_kinematics
 from legvision.models.pose import Pose
@@ -250,3 +250,106 @@ def matched_difference(a: np.ndarray, b: np.ndarray) -> float:
     cost = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
     rows, cols = linear_sum_assignment(cost)
     return float(cost[rows, cols].max())
+
+
+# --- What the stability command reports about the linearized loops --------------------------------
+
+
+def pairs(ev) -> list:
+    """Complex eigenvalues as JSON [real, imag] pairs."""
+    return [[float(np.real(e)), float(np.imag(e))] for e in ev]
+
+
+def slowest_rate_curve(geometry: HexapodGeometry, camera: CameraModel, goal: Pose, p_CA: np.ndarray,
+                       directions: np.ndarray, radii: np.ndarray, **loop_settings) -> np.ndarray:
+    """Per radius r: the worst (largest) real part of the continuous eigenvalues at the goal over the direction
+    sets (every ^cA_i moved by r along directions[k, i]); +inf where an estimate makes the loop singular.
+    loop_settings: gain, legs, use_joint_sensors of ServoLoop."""
+    worst = []
+    for r in radii:
+        v = -np.inf
+        for d in directions:
+            try:
+                ev = continuous_eigenvalues(ServoLoop(geometry, camera, goal, p_CA_hat=p_CA + r * d, **loop_settings))
+                v = max(v, float(ev.real.max()))
+            except (KinematicsError, np.linalg.LinAlgError):
+                v = np.inf  # singular estimate: no rate
+        worst.append(v)
+    return np.array(worst)
+
+
+def drake_rate_curve(cfg, direction: np.ndarray, radii: np.ndarray, settle_periods: int = DRAKE_SETTLE_PERIODS,
+                     window_periods: int = DRAKE_WINDOW_PERIODS, loop: ClosedLoopDiagram | None = None,
+                     progress=None) -> dict:
+    """Slowest rate of the Drake loop, of the kinematic sampled loop and the bound -lambda margin(34) at the
+    goal, when every ^cA_i moves by r along `direction` (6, 3), for each r of `radii` (m).
+    progress(k, n), if given, is called after each radius."""
+    g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
+    ctrl = cfg.controller
+    legs, gain = list(ctrl.legs), float(ctrl.gain)
+    loop = drake_linearization_loop(cfg) if loop is None else loop
+    goal_true = legs_in_camera(g, cam, goal.R[None], goal.p[None])
+    q_hat = controller_leg_lengths(goal_true, g, ctrl.use_joint_sensors)
+    period = 1.0 / float(cfg.camera_settings.rate_hz)
+    drake, kinematic, bound = [], [], []
+    for k, r in enumerate(radii):
+        p_hat = cfg.p_CA_true + r * direction
+        drake.append(float(drake_loop_linearization(cfg, p_hat, settle_periods=settle_periods,
+                                                    window_periods=window_periods, loop=loop).rates[0].real))
+        try:
+            servo = ServoLoop(g, cam, goal, p_CA_hat=p_hat, gain=gain, legs=tuple(legs),
+                              use_joint_sensors=ctrl.use_joint_sensors)
+            kinematic.append(float(sampled_eigenvalues(servo, period)[1][0].real))
+        except (KinematicsError, np.linalg.LinAlgError):
+            kinematic.append(None)
+        bound.append(-gain * float(condition_margins(goal_true, goal_true.u_C, p_hat[None], q_hat, goal_true.u_C, legs)["34"][0]))
+        if progress:
+            progress(k + 1, len(radii))
+    return {"radius_mm": 1e3 * np.asarray(radii), "drake_slowest_rate": drake, "kinematic_sampled_slowest_rate": kinematic,
+            "rate_bound_from_goal_margin_34": bound}
+
+
+def drake_linearization_report(cfg, p_CA_hat: np.ndarray, kinematic: dict, goal_margin_34: float,
+                               settle_periods: int = DRAKE_SETTLE_PERIODS, window_periods: int = DRAKE_WINDOW_PERIODS,
+                               loop: ClosedLoopDiagram | None = None) -> dict:
+    """The Drake closed loop linearized at the goal with the true ^cA_i and with `p_CA_hat`, beside the kinematic
+    sampled loop's rates (`kinematic`: {"perfect": rates, "estimate": rates}), the ideal sampled rate
+    ln(1 - lambda T)/T and the bound -lambda margin(34): the stability command's JSON entries."""
+    gain = float(cfg.controller.gain)
+    loop = drake_linearization_loop(cfg) if loop is None else loop
+    runs = {name: drake_loop_linearization(cfg, p, settle_periods=settle_periods, window_periods=window_periods, loop=loop)
+            for name, p in (("perfect", None), ("estimate", p_CA_hat))}
+    T = runs["perfect"].period
+    ideal = float(np.log(1.0 - gain * T) / T) if gain * T < 1 else None
+    return {
+        "linearized_eigenvalues_drake": pairs(runs["estimate"].rates),
+        "linearized_eigenvalues_drake_perfect_calibration": pairs(runs["perfect"].rates),
+        "linearized_drake": {
+            "method": (
+                f"Drake closed loop (build_closed_loop, no noise) started at the goal moved by +-{runs['perfect'].step:g} "
+                f"(m, rad) along each chart direction, state from IK (set_initial_pose); platform pose read {settle_periods} "
+                f"and {settle_periods + window_periods} camera periods later (half a plant step after the tick); "
+                f"Phi^{window_periods} = X_{settle_periods + window_periods} X_{settle_periods}^-1 from central "
+                f"differences; rates ln(eig)/({window_periods} T), 1/s"
+            ),
+            "settle_periods": settle_periods,
+            "window_periods": window_periods,
+            "step": runs["perfect"].step,
+            "period_s": T,
+            "ideal_sampled_rate": ideal,
+            "continuous_design_rate": -gain,
+            "max_abs_difference_from_kinematic_sampled": matched_difference(runs["estimate"].rates, kinematic["estimate"]),
+            "max_abs_difference_from_kinematic_sampled_perfect_calibration":
+                matched_difference(runs["perfect"].rates, kinematic["perfect"]),
+            "max_relative_difference_from_ideal_sampled_perfect_calibration":
+                None if ideal is None else float(np.max(np.abs(runs["perfect"].rates - ideal)) / abs(ideal)),
+            "slowest_rate": float(runs["estimate"].rates[0].real),
+            "slowest_rate_perfect_calibration": float(runs["perfect"].rates[0].real),
+            "rate_bound_from_goal_margin_34": -gain * goal_margin_34,
+            "one_period_rates": pairs(runs["estimate"].one_period_rates),
+            "one_period_rates_perfect_calibration": pairs(runs["perfect"].one_period_rates),
+            "per_period_slowest_rate": runs["estimate"].per_period_slowest,
+            "per_period_slowest_rate_perfect_calibration": runs["perfect"].per_period_slowest,
+            "wall_time_s": sum(r.wall_time_s for r in runs.values()),
+        },
+    }

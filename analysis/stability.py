@@ -230,3 +230,20 @@ def robustness_radius(
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if worst(mid) > 0 else (lo, mid)
     return lo, radii, curve
+
+
+def controller_leg_lengths(legs: LegState, geometry: HexapodGeometry, use_joint_sensors: bool) -> np.ndarray:
+    """q_hat of eq. (27) as the controller uses it: the joint values, or q_med everywhere without joint sensors."""
+    return legs.q if use_joint_sensors else np.full_like(legs.q, geometry.q_median)
+
+
+def first_crossing(x: np.ndarray, y: np.ndarray) -> float | None:
+    """x where y first reaches 0 (linear interpolation on the grid; the grid point if y jumps from a non-finite
+    value), None if it never does."""
+    k = np.nonzero(y >= 0)[0]
+    if len(k) == 0:
+        return None
+    if k[0] == 0 or not np.isfinite(y[k[0]]):
+        return float(x[k[0]])
+    x0, x1, y0, y1 = x[k[0] - 1], x[k[0]], y[k[0] - 1], y[k[0]]
+    return float(x0 + (x1 - x0) * (-y0) / (y1 - y0))

@@ -96,7 +96,7 @@ def run(args) -> int:
     sys.stderr.write(f"stability: {args.samples} reachable poses sampled, measuring legs (noise {noise_deg} deg) ...\n")
     true = st.legs_in_camera(g, cam, R, p)
     u_hat, visible = st.measured_directions(g, cam, R, p, np.deg2rad(noise_deg), rng)
-    q_hat = _controller_q(true, g, ctrl)
+    q_hat = st.controller_leg_lengths(true, g, ctrl.use_joint_sensors)
     goal_true = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
     if args.desired == "goal":
         u_d = np.broadcast_to(goal_true.u_C, true.u_C.shape)
@@ -119,13 +119,23 @@ def run(args) -> int:
     ev_est = lin.continuous_eigenvalues(estimated)
     _, rates_perfect = lin.sampled_eigenvalues(perfect, period)
     _, rates_est = lin.sampled_eigenvalues(estimated, period)
-    goal_margins = st.condition_margins(goal_true, goal_true.u_C, p_CA_hat[None], _controller_q(goal_true, g, ctrl),
-                                        goal_true.u_C, legs)
-    slowest = _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw)
+    q_hat_goal = st.controller_leg_lengths(goal_true, g, ctrl.use_joint_sensors)
+    goal_margins = st.condition_margins(goal_true, goal_true.u_C, p_CA_hat[None], q_hat_goal, goal_true.u_C, legs)
+    slowest = lin.slowest_rate_curve(g, cam, goal, p_CA, directions, radii, **kw)
     drake = None
     if not args.no_drake_linearization:
-        drake = _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, directions[0], radii,
-                                     {"perfect": rates_perfect, "estimate": rates_est}, gain, float(goal_margins["34"][0]))
+        settle = args.drake_settle_periods or lin.DRAKE_SETTLE_PERIODS
+        window = args.drake_window_periods or lin.DRAKE_WINDOW_PERIODS
+        sys.stderr.write(f"stability: linearizing the Drake closed loop at the goal ({settle} + {window} periods, 12 runs each) ...\n")
+        loop = lin.drake_linearization_loop(cfg)  # one diagram for every linearization below
+        drake = lin.drake_linearization_report(cfg, p_CA_hat, {"perfect": rates_perfect, "estimate": rates_est},
+                                               float(goal_margins["34"][0]), settle, window, loop)
+        if args.drake_rate_curve:
+            def progress(k, n):
+                sys.stderr.write(f"\rstability: Drake rate curve {k}/{n}" + ("\n" if k == n else ""))
+
+            rate_curve = lin.drake_rate_curve(cfg, directions[0], radii, settle, window, loop, progress)
+            drake["linearized_drake"]["rate_vs_calib_error"] = dict(rate_curve, direction_set=0)
 
     duration = float(cfg.scenario.duration)
     drake_summary = None
@@ -143,7 +153,7 @@ def run(args) -> int:
     pt = np.stack([X.p for X in trajectory])
     tt = st.legs_in_camera(g, cam, Rt, pt)
     ut, _ = st.measured_directions(g, cam, Rt, pt, np.deg2rad(noise_deg), rng)
-    qt_hat = _controller_q(tt, g, ctrl)
+    qt_hat = st.controller_leg_lengths(tt, g, ctrl.use_joint_sensors)
     ud_t = np.broadcast_to(goal_true.u_C, tt.u_C.shape)
     traj_margins = st.condition_margins(tt, ut, np.broadcast_to(p_CA_hat, tt.p_CA.shape), qt_hat, ud_t, legs)
     final_error = float(np.linalg.norm(trajectory[-1].p - goal.p))
@@ -170,17 +180,17 @@ def run(args) -> int:
         ),
         "robustness_curve": {"radius_mm": 1e3 * radii, "worst_margin_35_36": curve, "worst_margin_34": curve_34},
         "gain": gain,
-        "linearized_eigenvalues": _pairs(ev_est),
-        "linearized_eigenvalues_perfect_calibration": _pairs(ev_perfect),
+        "linearized_eigenvalues": lin.pairs(ev_est),
+        "linearized_eigenvalues_perfect_calibration": lin.pairs(ev_perfect),
         "linearized_eigenvalues_units": "1/s, continuous-time kinematic loop (legs follow q_dot exactly), central differences",
-        "sampled_rates": _pairs(rates_est),
-        "sampled_rates_perfect_calibration": _pairs(rates_perfect),
+        "sampled_rates": lin.pairs(rates_est),
+        "sampled_rates_perfect_calibration": lin.pairs(rates_perfect),
         "sampled_period_s": period,
         "sampled_ideal_rate": float(np.log(1.0 - gain * period) / period) if gain * period < 1 else None,
         "goal_margins": {k: float(v[0]) for k, v in goal_margins.items()},
         "rate_bound_from_goal_margin_34": -gain * float(goal_margins["34"][0]),
         "slowest_rate_vs_calib_error": {"radius_mm": 1e3 * radii, "worst_slowest_rate": slowest},
-        "goal_linearization_unstable_from_mm": _first_crossing(1e3 * radii, slowest),
+        "goal_linearization_unstable_from_mm": st.first_crossing(1e3 * radii, slowest),
         **(drake or {}),
         "trajectory": {
             "source": "drake simulate_closed_loop" if args.drake else "kinematic loop (legs follow q_dot exactly)",
@@ -196,122 +206,6 @@ def run(args) -> int:
     }
     result["figures"] = _figures(args.out, margins, result, traj_margins, period)
     return emit(args, "stability", result, _text)
-
-
-def _controller_q(legs_state, geometry, ctrl):
-    """q_hat of eq. (27) as the controller uses it: the joint values, or q_med without joint sensors."""
-    return legs_state.q if ctrl.use_joint_sensors else np.full_like(legs_state.q, geometry.q_median)
-
-
-def _pairs(ev):
-    """Complex eigenvalues as JSON [real, imag] pairs."""
-    return [[float(np.real(e)), float(np.imag(e))] for e in ev]
-
-
-def _drake_linearization(args, lin, cfg, p_CA, p_CA_hat, direction, radii, kinematic, gain, goal_margin_34):
-    """Item 2 on the Drake closed loop (lin.drake_loop_linearization): rates at the goal, perfect and
-    estimated calibration, compared with the kinematic sampled loop; optionally versus calibration error."""
-    settle = args.drake_settle_periods or lin.DRAKE_SETTLE_PERIODS
-    window = args.drake_window_periods or lin.DRAKE_WINDOW_PERIODS
-    sys.stderr.write(f"stability: linearizing the Drake closed loop at the goal ({settle} + {window} periods, 12 runs each) ...\n")
-    loop = lin.drake_linearization_loop(cfg)  # one diagram for every linearization below
-    runs = {name: lin.drake_loop_linearization(cfg, p, settle_periods=settle, window_periods=window, loop=loop)
-            for name, p in (("perfect", None), ("estimate", p_CA_hat))}
-    T = runs["perfect"].period
-    ideal = float(np.log(1.0 - gain * T) / T) if gain * T < 1 else None
-    out = {
-        "linearized_eigenvalues_drake": _pairs(runs["estimate"].rates),
-        "linearized_eigenvalues_drake_perfect_calibration": _pairs(runs["perfect"].rates),
-        "linearized_drake": {
-            "method": (
-                f"Drake closed loop (build_closed_loop, no noise) started at the goal moved by +-{runs['perfect'].step:g} "
-                f"(m, rad) along each chart direction, state from IK (set_initial_pose); platform pose read {settle} and "
-                f"{settle + window} camera periods later (half a plant step after the tick); "
-                f"Phi^{window} = X_{settle + window} X_{settle}^-1 from central differences; rates ln(eig)/({window} T), 1/s"
-            ),
-            "settle_periods": settle,
-            "window_periods": window,
-            "step": runs["perfect"].step,
-            "period_s": T,
-            "ideal_sampled_rate": ideal,
-            "continuous_design_rate": -gain,
-            "max_abs_difference_from_kinematic_sampled": lin.matched_difference(runs["estimate"].rates, kinematic["estimate"]),
-            "max_abs_difference_from_kinematic_sampled_perfect_calibration":
-                lin.matched_difference(runs["perfect"].rates, kinematic["perfect"]),
-            "max_relative_difference_from_ideal_sampled_perfect_calibration":
-                None if ideal is None else float(np.max(np.abs(runs["perfect"].rates - ideal)) / abs(ideal)),
-            "slowest_rate": float(runs["estimate"].rates[0].real),
-            "slowest_rate_perfect_calibration": float(runs["perfect"].rates[0].real),
-            "rate_bound_from_goal_margin_34": -gain * goal_margin_34,
-            "one_period_rates": _pairs(runs["estimate"].one_period_rates),
-            "one_period_rates_perfect_calibration": _pairs(runs["perfect"].one_period_rates),
-            "per_period_slowest_rate": runs["estimate"].per_period_slowest,
-            "per_period_slowest_rate_perfect_calibration": runs["perfect"].per_period_slowest,
-            "wall_time_s": sum(r.wall_time_s for r in runs.values()),
-        },
-    }
-    if args.drake_rate_curve:
-        out["linearized_drake"]["rate_vs_calib_error"] = _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain,
-                                                                          loop)
-    return out
-
-
-def _drake_rate_curve(lin, cfg, p_CA, direction, radii, settle, window, gain, loop):
-    """Slowest rate of the Drake loop, of the kinematic sampled loop and the (34) bound at the goal, when
-    every ^cA_i moves by r along direction set 0."""
-    from legvision.analysis import stability as st
-    from legvision.models.errors import KinematicsError
-
-    g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
-    ctrl = cfg.controller
-    legs = list(ctrl.legs)
-    kw = dict(gain=gain, legs=tuple(legs), use_joint_sensors=bool(ctrl.use_joint_sensors))
-    goal_true = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
-    q_hat = _controller_q(goal_true, g, ctrl)
-    drake, kinematic, bound = [], [], []
-    for k, r in enumerate(radii):
-        sys.stderr.write(f"\rstability: Drake rate curve {k + 1}/{len(radii)}")
-        p_hat = p_CA + r * direction
-        drake.append(float(lin.drake_loop_linearization(cfg, p_hat, settle_periods=settle, window_periods=window,
-                                                                loop=loop).rates[0].real))
-        try:
-            kinematic.append(float(lin.sampled_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=p_hat, **kw), 1.0 / float(
-                cfg.camera_settings.rate_hz))[1][0].real))
-        except (KinematicsError, np.linalg.LinAlgError):
-            kinematic.append(None)
-        m = st.condition_margins(goal_true, goal_true.u_C, p_hat[None], q_hat, goal_true.u_C, legs)["34"]
-        bound.append(-gain * float(m[0]))
-    sys.stderr.write("\n")
-    return {"radius_mm": 1e3 * radii, "drake_slowest_rate": drake, "kinematic_sampled_slowest_rate": kinematic,
-            "rate_bound_from_goal_margin_34": bound, "direction_set": 0}
-
-
-def _first_crossing(x, y):
-    """x where y first reaches 0 (linear interpolation on the grid), None if it never does."""
-    k = np.nonzero(y >= 0)[0]
-    if len(k) == 0:
-        return None
-    if k[0] == 0 or not np.isfinite(y[k[0]]):
-        return float(x[k[0]])
-    x0, x1, y0, y1 = x[k[0] - 1], x[k[0]], y[k[0] - 1], y[k[0]]
-    return float(x0 + (x1 - x0) * (-y0) / (y1 - y0))
-
-
-def _slowest_rate_curve(lin, g, cam, goal, p_CA, directions, radii, kw):
-    """Worst (largest) real part of the continuous eigenvalues over the direction sets, per radius."""
-    from legvision.models.errors import KinematicsError
-
-    worst = []
-    for r in radii:
-        v = -np.inf
-        for d in directions:
-            try:
-                ev = lin.continuous_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=p_CA + r * d, **kw))
-                v = max(v, float(ev.real.max()))
-            except (KinematicsError, np.linalg.LinAlgError):
-                v = np.inf  # singular estimate: no rate
-        worst.append(v)
-    return np.array(worst)
 
 
 def _text(r):

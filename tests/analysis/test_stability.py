@@ -233,3 +233,41 @@ def test_cli_trajectory_margins_on_the_drake_loop(tmp_path, capsys):
     assert t["source"].startswith("drake")
     assert 0 < t["min_margin_35"] < 1 and 0 < t["min_margin_36"] < 1
     assert t["drake_summary"]["p_CA_estimate_error_max_mm"] == pytest.approx(5.0)
+
+
+def test_first_crossing_interpolates_the_first_zero():
+    x = np.array([0.0, 1.0, 2.0, 3.0])
+    assert st.first_crossing(x, np.array([-2.0, -1.0, 1.0, -1.0])) == pytest.approx(1.5)
+    assert st.first_crossing(x, np.array([-1.0, -1.0, -1.0, -1.0])) is None
+    assert st.first_crossing(x, np.array([0.5, -1.0, 1.0, 1.0])) == 0.0
+    assert st.first_crossing(x, np.array([-1.0, np.inf, 1.0, 1.0])) == 1.0  # singular estimate: the grid point
+
+
+def test_controller_leg_lengths_are_the_joints_or_q_med(cfg):
+    g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
+    legs = st.legs_in_camera(g, cam, goal.R[None], goal.p[None])
+    np.testing.assert_array_equal(st.controller_leg_lengths(legs, g, True), legs.q)
+    np.testing.assert_array_equal(st.controller_leg_lengths(legs, g, False), np.full((1, 6), g.q_median))
+
+
+def test_slowest_rate_curve_starts_at_minus_lambda_and_grows_with_the_error(cfg):
+    g, cam, goal = cfg.geometry, cfg.camera, cfg.goal_pose()
+    directions = st.perturbation_directions(np.random.default_rng(1), 3)
+    curve = lin.slowest_rate_curve(g, cam, goal, cfg.p_CA_true, directions, np.array([0.0, 0.02, 0.06]), gain=1.5)
+    assert curve[0] == pytest.approx(-1.5, abs=1e-6)  # perfect calibration: -lambda (six times)
+    worst = max(float(lin.continuous_eigenvalues(lin.ServoLoop(g, cam, goal, p_CA_hat=cfg.p_CA_true + 0.06 * d,
+                                                               gain=1.5)).real.max()) for d in directions)
+    assert curve[2] == pytest.approx(worst) and curve[2] > curve[0]
+
+
+def test_drake_rate_curve_at_zero_error_is_the_perfect_linearization(cfg):
+    direction = st.perturbation_directions(np.random.default_rng(0), 1)[0]
+    loop = lin.drake_linearization_loop(cfg)
+    curve = lin.drake_rate_curve(cfg, direction, np.array([0.0, 0.04]), 2, 3, loop)
+    perfect = lin.drake_loop_linearization(cfg, settle_periods=2, window_periods=3, loop=loop)
+    moved = lin.drake_loop_linearization(cfg, cfg.p_CA_true + 0.04 * direction, settle_periods=2, window_periods=3)
+    assert curve["drake_slowest_rate"] == [float(perfect.rates[0].real), float(moved.rates[0].real)]
+    T = 1.0 / cfg.camera_settings.rate_hz
+    ideal = np.log(1 - cfg.controller.gain * T) / T
+    assert curve["kinematic_sampled_slowest_rate"][0] == pytest.approx(ideal, rel=1e-5)  # central differences: ~1e-6
+    assert curve["rate_bound_from_goal_margin_34"][0] == pytest.approx(-cfg.controller.gain)  # P34 = I at zero error
