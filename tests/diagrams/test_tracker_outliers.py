@@ -9,7 +9,7 @@ from legvision.models.camera import observe_legs
 pytest.importorskip("pydrake")
 
 from legvision.diagrams.posed_legs_scene import PosedLegsScene  # noqa: E402
-from legvision.systems.leg_edge_tracker import LegEdgeTrackerCore, TrackerSettings  # noqa: E402
+from legvision.models.leg_edge_tracking import LegEdgeTracking, TrackerSettings  # noqa: E402
 
 
 def angle_deg(a, b):
@@ -25,9 +25,8 @@ def frame(cfg):
 
 
 def track(cfg, scene, X, image):
-    core = LegEdgeTrackerCore(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
-    core.reset(X)
-    return core.track(image)
+    tracking = LegEdgeTracking(cfg.geometry, cfg.camera, TrackerSettings(observed_length=scene.observed_length))
+    return tracking.track(tracking.start(X), image)[1]
 
 
 def dots_beside_edge(cfg, X, leg: int, side: int, offset_px: float, n: int = 12) -> np.ndarray:
