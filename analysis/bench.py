@@ -79,9 +79,6 @@ def measure_actuation(cfg, speed: float = 0.02, duration: float = 5.0) -> dict:
 
 def time_control_step(cfg, steps: int) -> dict:
     """Mean wall time (ms) of one camera sample, one direction estimate and one servo update, at a pose near the goal."""
-
-
-
     g, cam = cfg.geometry, cfg.camera
     start, goal = scenario_poses(cfg)
     X = pose_between(start, goal, 0.5)

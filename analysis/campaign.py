@@ -63,7 +63,6 @@ def run_repetition(problem: CalibrationProblem, method: str, amplitude_rad: floa
     """
     q = problem.q
     if path == "diagram":
-
         edges, q, _ = record_extremal_edges(cfg, problem, float(np.rad2deg(amplitude_rad)), repetition_seed(seed, rep))
     else:
         edges = kinematic_edges(problem, amplitude_rad, repetition_rng(seed, rep))

@@ -1,4 +1,4 @@
-"""Calibration of several cameras from the legs themselves, with no target (issue 11, item 3).
+"""Calibration of several cameras from the legs themselves, with no target.
 
 1. Each camera k alone: its ^ckA_i by eq. (39) of the 2006 paper (per leg, where camera k sees the
    leg in configurations of two distinct directions).

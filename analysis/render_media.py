@@ -62,8 +62,6 @@ def write_png(path: str | Path, rgb: np.ndarray) -> Path:
 
 def write_gif(path: str | Path, frames: list[np.ndarray], fps: float, scale: float = 0.5) -> Path:
     """Animated GIF (Pillow, shipped with matplotlib) of RGB frames, downscaled by `scale`."""
-
-
     images = [Image.fromarray(cv2.resize(f, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)) for f in frames]
     images = [im.convert("P", palette=Image.ADAPTIVE, colors=64) for im in images]
     buf = io.BytesIO()

@@ -20,7 +20,7 @@ from legvision.analysis.calibration import extremal_configurations
 from legvision.analysis.campaign import run_campaign
 from legvision.diagrams.closed_loop import build_closed_loop, simulate_closed_loop
 from legvision.diagrams.figures import error_history_figure, joint_velocity_figure, leg_error_figure, trajectory_figure
-from legvision.models.io import save_figure_atomic, write_json_atomic, write_text_atomic
+from legvision.models.io import new_figure, save_figure_atomic, write_json_atomic, write_text_atomic
 
 NOISE_LEVELS_DEG = (0.01, 0.05, 0.1)
 TAIL_FRACTION = 0.3  # the convergence tail: the last 30 % of the run (t >= 7 s of the 10 s default)
@@ -62,12 +62,7 @@ def tail_position_errors(result, fraction: float = TAIL_FRACTION) -> dict:
 
 
 def _figure():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(6.4, 4.2))
+    fig = new_figure(figsize=(6.4, 4.2))
     return fig, fig.add_subplot(1, 1, 1)
 
 

@@ -115,10 +115,10 @@ def measured_directions(
 ) -> tuple[np.ndarray, np.ndarray]:
     """u_hat_i in C as the controller measures them: noisy edges (measure_leg_edges) then eq. (17).
 
-    Returns u_hat_C (n, 6, 3) (NaN for invisible legs) and visible (n, 6).
+    Returns u_hat_C (n, 6, 3) (zeros for invisible legs) and the mask visible (n, 6).
     """
     n = len(p_WE)
-    u_hat = np.full((n, 6, 3), np.nan)
+    u_hat = np.zeros((n, 6, 3))
     visible = np.zeros((n, 6), dtype=bool)
     for k in range(n):
         obs = measure_leg_edges(geometry, camera, Pose(R_WE[k], p_WE[k]), noise_rad, rng)
@@ -171,20 +171,24 @@ def positivity_margin(P: np.ndarray) -> np.ndarray:
 
 
 def condition_margins(
-    true: LegState, u_hat_C, p_CA_hat, q_hat, u_desired_C, legs=range(6)
+    true: LegState, u_hat_C, p_CA_hat, q_hat, u_desired_C, legs=range(6), visible=None
 ) -> dict[str, np.ndarray]:
-    """Positivity margins of eq. (34), (35), (36) at each pose (NaN where a used leg is unseen)."""
-    P = condition_matrices(true, np.nan_to_num(u_hat_C), p_CA_hat, q_hat, u_desired_C, legs)
-    seen = np.all(np.isfinite(u_hat_C), axis=(-1, -2))
+    """Positivity margins of eq. (34), (35), (36) at each pose; NaN (no margin) at the poses where a leg is
+    not seen: `visible` (..., 6) is the mask of the measured u_hat_C (None: every leg seen)."""
+    P = condition_matrices(true, u_hat_C, p_CA_hat, q_hat, u_desired_C, legs)
+    if visible is None:
+        return {k: positivity_margin(v) for k, v in P.items()}
+    seen = np.all(visible, axis=-1)
     return {k: np.where(seen, positivity_margin(v), np.nan) for k, v in P.items()}
 
 
 def worst_margin_for_error(
-    true: LegState, u_hat_C, q_hat, u_desired_C, directions: np.ndarray, radius: float, legs=range(6)
+    true: LegState, u_hat_C, q_hat, u_desired_C, directions: np.ndarray, radius: float, legs=range(6), visible=None
 ) -> dict[str, float]:
     """Worst margins (min over poses and direction sets) when every ^cA_i is moved by `radius` (m).
 
-    directions: (K, 6, 3) unit perturbation directions of the six A_i; poses (n, ...) in `true`.
+    directions: (K, 6, 3) unit perturbation directions of the six A_i; poses (n, ...) in `true`;
+    visible: (n, 6) mask of the measured u_hat_C (None: all seen); poses with a leg unseen are left out.
     """
     n = true.u_C.shape[0]
     K = directions.shape[0]
@@ -192,7 +196,7 @@ def worst_margin_for_error(
     expand = lambda a: np.broadcast_to(a[:, None], (n, K) + a.shape[1:])  # noqa: E731
     tK = LegState(expand(true.q), expand(true.u_C), expand(true.p_CA))
     m = condition_margins(tK, expand(u_hat_C), p_CA_hat, expand(np.broadcast_to(q_hat, true.q.shape)),
-                          expand(u_desired_C), legs)
+                          expand(u_desired_C), legs, None if visible is None else expand(visible))
     return {k: float(np.nanmin(v)) for k, v in m.items()}
 
 
@@ -207,15 +211,17 @@ def robustness_radius(
     radius_max: float = 0.2,
     grid: int = 21,
     tolerance: float = 1e-5,
+    visible=None,
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """Largest calibration error r (m) for which the `conditions` hold at every pose for every direction set.
 
     Method: the worst margin is evaluated on a grid of r in [0, radius_max]; the first grid cell where
     it turns non-positive is then bisected to `tolerance`. Returns (r, grid radii, worst margin on the
     grid); r = 0 when the conditions already fail without calibration error, radius_max when never.
+    visible: (n, 6) mask of the measured u_hat_C (None: all seen).
     """
     def worst(r):
-        m = worst_margin_for_error(true, u_hat_C, q_hat, u_desired_C, directions, r, legs)
+        m = worst_margin_for_error(true, u_hat_C, q_hat, u_desired_C, directions, r, legs, visible)
         return min(m[c] for c in conditions)
 
     radii = np.linspace(0.0, radius_max, grid)

@@ -90,17 +90,14 @@ def _annotated(cfg, scene, X, path, annotate_frame, write_png):
 
 
 def _figure(cfg, poses, errors, amplitude_deg, rng, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
     from legvision.analysis.image_noise import model_angle_errors
-    from legvision.models.io import save_figure_atomic
+    from legvision.models.io import new_figure, save_figure_atomic
 
     model = model_angle_errors(cfg, poses, np.deg2rad(amplitude_deg), rng)
-    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    fig = new_figure(figsize=(6.4, 3.6))
+    ax = fig.subplots()
     bins = np.linspace(0, max(np.degrees(errors).max(), np.degrees(model).max()) * 1.05, 40)
     ax.hist(np.degrees(errors), bins=bins, alpha=0.6, density=True, label="tracker, fully visible legs")
     ax.hist(np.degrees(model), bins=bins, alpha=0.6, density=True, label=f"Section VI-A model, {amplitude_deg:.3f} deg")

@@ -70,6 +70,6 @@ def demo(cfg) -> str:
         f"  FK from the home pose: {fk.iterations} Newton iterations, residual {fk.residual:.1e} m, "
         f"position error {np.linalg.norm(fk.X_WE.p - goal.p):.1e} m, "
         f"orientation error {np.rad2deg(rotation_angle_between(fk.X_WE.R, goal.R)):.1e} deg",
-        f"  leg directions from the two image edges (eq. 17): max error {np.max(np.abs(u - obs.u_C)):.1e}",
+        f"  leg directions from the two image edges (eq. 17): max error {np.max(np.abs(u - obs.u_C)[obs.visible]):.1e}",
     ]
     return "\n".join(lines)

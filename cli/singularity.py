@@ -159,13 +159,8 @@ def _text(r):
 
 def _figures(cfg, box, args, out) -> list[str]:
     """Heat maps of log10(1/cond) on three slices; grey = outside the stroke, red = below the threshold."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from legvision.analysis.singularity import MEASURES, platform_jacobian_determinant, scan_measures
-    from legvision.models.io import save_figure_atomic
+    from legvision.models.io import new_figure, save_figure_atomic
     from legvision.models.so3 import rotation_from_rpy
 
     g, n = cfg.geometry, args.slice_resolution
@@ -189,7 +184,8 @@ def _figures(cfg, box, args, out) -> list[str]:
         det = platform_jacobian_determinant(g, R_WE, x[:, :3]).reshape(A.shape)
         ax_a = np.rad2deg(A) if i >= 3 else A
         ax_b = np.rad2deg(B) if j >= 3 else B
-        fig, axes = plt.subplots(1, 3, figsize=(16, 4.6), constrained_layout=True)
+        fig = new_figure(figsize=(16, 4.6), layout="constrained")
+        axes = fig.subplots(1, 3)
         for ax, m in zip(axes, MEASURES):
             ic = values[f"{m}_inverse_condition"].reshape(A.shape)
             im = ax.pcolormesh(ax_a, ax_b, np.log10(np.maximum(ic, 1e-3)), shading="auto", cmap="viridis")

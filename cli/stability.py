@@ -102,13 +102,14 @@ def run(args) -> int:
         u_d = np.broadcast_to(goal_true.u_C, true.u_C.shape)
     else:
         u_d = true.u_C
-    margins = st.condition_margins(true, u_hat, np.broadcast_to(p_CA_hat, true.p_CA.shape), q_hat, u_d, legs)
+    margins = st.condition_margins(true, u_hat, np.broadcast_to(p_CA_hat, true.p_CA.shape), q_hat, u_d, legs, visible)
     seen = np.isfinite(margins["35"])
     stable = seen & (margins["35"] > 0) & (margins["36"] > 0)
 
     sys.stderr.write(f"stability: robustness radius over {args.directions} direction sets (bisection) ...\n")
-    radius, radii, curve = st.robustness_radius(true, u_hat, q_hat, u_d, directions, legs)
-    radius_34, _, curve_34 = st.robustness_radius(true, u_hat, q_hat, u_d, directions, legs, conditions=("34",))
+    radius, radii, curve = st.robustness_radius(true, u_hat, q_hat, u_d, directions, legs, visible=visible)
+    radius_34, _, curve_34 = st.robustness_radius(true, u_hat, q_hat, u_d, directions, legs, conditions=("34",),
+                                                  visible=visible)
 
     sys.stderr.write("stability: linearizing the loop at the goal ...\n")
     period = 1.0 / float(cfg.camera_settings.rate_hz)
@@ -152,10 +153,10 @@ def run(args) -> int:
     Rt = np.stack([X.R for X in trajectory])
     pt = np.stack([X.p for X in trajectory])
     tt = st.legs_in_camera(g, cam, Rt, pt)
-    ut, _ = st.measured_directions(g, cam, Rt, pt, np.deg2rad(noise_deg), rng)
+    ut, seen_t = st.measured_directions(g, cam, Rt, pt, np.deg2rad(noise_deg), rng)
     qt_hat = st.controller_leg_lengths(tt, g, ctrl.use_joint_sensors)
     ud_t = np.broadcast_to(goal_true.u_C, tt.u_C.shape)
-    traj_margins = st.condition_margins(tt, ut, np.broadcast_to(p_CA_hat, tt.p_CA.shape), qt_hat, ud_t, legs)
+    traj_margins = st.condition_margins(tt, ut, np.broadcast_to(p_CA_hat, tt.p_CA.shape), qt_hat, ud_t, legs, seen_t)
     final_error = float(np.linalg.norm(trajectory[-1].p - goal.p))
 
     result = {
@@ -237,14 +238,10 @@ def _text(r):
 
 
 def _figures(out, margins, r, traj_margins, period) -> list[str]:
-    import matplotlib
+    from legvision.models.io import new_figure, save_figure_atomic
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from legvision.models.io import save_figure_atomic
-
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = new_figure(figsize=(6, 4))
+    ax = fig.subplots()
     for k in ("34", "35", "36"):
         v = margins[k][np.isfinite(margins[k])]
         ax.hist(v, bins=40, histtype="step", label=f"eq. ({k}), min {v.min():.3f}")
@@ -257,7 +254,8 @@ def _figures(out, margins, r, traj_margins, period) -> list[str]:
 
     c = r["robustness_curve"]
     s = r["slowest_rate_vs_calib_error"]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig = new_figure(figsize=(11, 4), layout="constrained")
+    a1, a2 = fig.subplots(1, 2)
     a1.plot(c["radius_mm"], c["worst_margin_35_36"], "o-", label="worst of (35), (36)")
     a1.plot(c["radius_mm"], c["worst_margin_34"], "s-", label="worst (34)")
     a1.axhline(0, color="k", lw=0.8)
@@ -280,7 +278,8 @@ def _figures(out, margins, r, traj_margins, period) -> list[str]:
     a2.legend(fontsize=8)
     save_figure_atomic(fig, f"{out}/robustness.png")
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = new_figure(figsize=(6, 4))
+    ax = fig.subplots()
     t = period * np.arange(len(traj_margins["35"]))
     for k in ("34", "35", "36"):
         ax.plot(t, traj_margins[k], label=f"eq. ({k})")

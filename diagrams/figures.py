@@ -9,24 +9,15 @@ from pathlib import Path
 
 import numpy as np
 
-from legvision.models.io import save_figure_atomic
+from legvision.models.io import new_figure, save_figure_atomic
 
 FIGURE_NAMES = ("leg_errors.png", "joint_velocities.png", "trajectories.png")
 LEG_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
-def _figure(*args, **kwargs):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt.figure(*args, **kwargs)
-
-
-def leg_error_figure(result):
+def leg_errornew_figure(result):
     """Fig. 7: per-leg e_i^T e_i (eq. 20) on a log scale, with the e^(-2 lambda t) reference."""
-    fig = _figure(figsize=(6.4, 4.2))
+    fig = new_figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(1, 1, 1)
     t = result.times
     for i in range(6):
@@ -45,9 +36,9 @@ def leg_error_figure(result):
     return fig
 
 
-def joint_velocity_figure(result):
+def joint_velocitynew_figure(result):
     """Fig. 8: the commanded joint velocities q_dot of eq. (32)."""
-    fig = _figure(figsize=(6.4, 4.2))
+    fig = new_figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(1, 1, 1)
     for i in range(6):
         ax.step(result.times, result.leg_velocity_command[:, i], where="post", color=LEG_COLOURS[i], label=f"leg {i}")
@@ -59,13 +50,13 @@ def joint_velocity_figure(result):
     return fig
 
 
-def trajectory_figure(result, cfg):
+def trajectorynew_figure(result, cfg):
     """Fig. 9: platform centre trajectory in 3-D (top) and each leg's image trajectory (bottom).
 
     In the image: the projected leg axis A_iB_i at the start (dashed) and the goal (dash-dotted),
     and the path of the projected B_i during the run.
     """
-    fig = _figure(figsize=(6.4, 9.0))
+    fig = new_figure(figsize=(6.4, 9.0))
     ax3 = fig.add_subplot(2, 1, 1, projection="3d")
     p = np.array([X.p for X in result.platform_poses])
     ax3.plot(p[:, 0], p[:, 1], p[:, 2], "b-", label="platform centre")
@@ -105,9 +96,9 @@ def trajectory_figure(result, cfg):
     return fig
 
 
-def error_history_figure(results: dict, path, title: str) -> Path:
+def error_historynew_figure(results: dict, path, title: str) -> Path:
     """E^T E (eq. 20) against time, log scale, one curve per labelled closed-loop result (Fig. 10 style)."""
-    fig = _figure(figsize=(6.4, 4.0))
+    fig = new_figure(figsize=(6.4, 4.0))
     ax = fig.add_subplot(1, 1, 1)
     for label, result in results.items():
         ax.semilogy(result.times, np.maximum(result.E_sq, 1e-30), label=label)
@@ -122,5 +113,5 @@ def error_history_figure(results: dict, path, title: str) -> Path:
 def save_figures(result, cfg, out_dir) -> list[Path]:
     """Write the three PNG figures into out_dir (atomically); returns their paths."""
     out_dir = Path(out_dir)
-    figures = (leg_error_figure(result), joint_velocity_figure(result), trajectory_figure(result, cfg))
+    figures = (leg_errornew_figure(result), joint_velocitynew_figure(result), trajectorynew_figure(result, cfg))
     return [save_figure_atomic(fig, out_dir / name) for fig, name in zip(figures, FIGURE_NAMES)]

@@ -32,7 +32,6 @@ class Occluder:
 
 
 def _add_occluders(scene_graph, occluders) -> None:
-
     if not occluders:
         return
     source = scene_graph.RegisterSource("occluders")
@@ -49,8 +48,6 @@ class PosedLegsScene:
     """The hexapod plant and the rendered camera's RgbdSensor, posed kinematically."""
 
     def __init__(self, cfg, occluders: tuple[Occluder, ...] = ()):
-
-
         self.cfg = cfg
         builder = DiagramBuilder()
         hexapod = add_actuated_hexapod(builder, cfg)

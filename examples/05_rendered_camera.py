@@ -1,4 +1,4 @@
-"""05 - A rendered camera image, the leg-edge tracker, and eq. (17) from real pixels (issue 7).
+"""05 - A rendered camera image, the leg-edge tracker, and eq. (17) from real pixels.
 
 PosedLegsScene poses the multibody hexapod and renders it with Drake's RenderEngineVtk (headless)
 through the same RgbdSensor as diagrams.rendered_camera. LegEdgeTracking finds each leg's two

@@ -117,7 +117,7 @@ def configurations_from_leg_lengths(geometry: HexapodGeometry, camera: CameraMod
         poses.append(X)
         qs.append(inverse_kinematics(geometry, X)[0])
         labels.append(label)
-        edges.append(np.where(obs.visible[:, None, None], obs.edges, 0.0))
+        edges.append(obs.edges)
         visible.append(obs.visible)
     if len(poses) < 2:
         raise CalibrationError(f"only {len(poses)} extremal configuration(s) usable; eq. (39) needs two")

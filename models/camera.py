@@ -114,8 +114,8 @@ def segments_visible(camera: CameraModel, start_C: np.ndarray, end_C: np.ndarray
 class LegObservation:
     """What the camera sees of the six legs at one pose (all vectors in C).
 
-    edges: (6, 2, 3) unit normals h^e1, h^e2 of the two edges (eq. 15-16); NaN where not visible.
-    visible: (6,) bool.
+    edges: (6, 2, 3) unit normals h^e1, h^e2 of the two edges (eq. 15-16); zeros where not visible.
+    visible: (6,) bool, the validity mask of `edges`.
     u_C, p_CA: true leg directions and attachment points, for reference and tests.
     visible_fraction: (6, 2) share of each edge not hidden by the robot (models/occlusion.py),
         NaN for legs already invisible; None when occlusions are not modelled.
@@ -149,7 +149,7 @@ def observe_legs(
     p_CB = X_CW.apply(X_WE.apply(geometry.p_EB))
     u_C = X_CW.rotate(u_W)
     visible = segments_visible(camera, p_CA, p_CB, geometry.leg_radius, min_axis_distance_factor)
-    edges = np.full((6, 2, 3), np.nan)
+    edges = np.zeros((6, 2, 3))
     if np.any(visible):
         uu, hd, hh = plucker_from_point_direction(p_CA[visible], u_C[visible])
         e1, e2 = cylinder_edges(uu, hd, hh, geometry.leg_radius)
@@ -161,5 +161,5 @@ def observe_legs(
     fraction = edge_visible_fractions(geometry, X_CW, X_WE, p_CA, u_C, edges, visible)
     with np.errstate(invalid="ignore"):
         visible = visible & np.all(fraction >= threshold, axis=1)
-    edges[~visible] = np.nan
+    edges[~visible] = 0.0
     return LegObservation(edges, visible, u_C, p_CA, fraction)

@@ -67,14 +67,18 @@ def write_json_atomic(path: str | Path, data: Any) -> Path:
     return write_text_atomic(path, to_json_text(data))
 
 
+def new_figure(**kwargs):
+    """A matplotlib Figure outside pyplot (no backend to choose, no global figure list): draw on it, then
+    `save_figure_atomic`. kwargs: those of matplotlib.figure.Figure (figsize, layout, ...)."""
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
+
+
 def save_figure_atomic(fig, path: str | Path, dpi: int = 110) -> Path:
-    """Save a matplotlib figure as PNG atomically and close it."""
-
-    import matplotlib.pyplot as plt
-
+    """Save a matplotlib figure (`new_figure`) as PNG atomically."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
     return write_bytes_atomic(path, buf.getvalue())
 
 

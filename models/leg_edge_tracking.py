@@ -90,7 +90,7 @@ class TrackerMemory:
 def memory_from_edges(edges: np.ndarray, known: np.ndarray, start_u_C: np.ndarray, frames: int = 0) -> TrackerMemory:
     """Memory whose last good estimates are `edges` (6, 2, 3) on the `known` legs (zeros elsewhere), no velocity."""
     known = np.array(known, bool)
-    last = np.where(known[:, None, None], np.nan_to_num(edges), 0.0)
+    last = np.where(known[:, None, None], edges, 0.0)
     return TrackerMemory(last, last.copy(), known, known.copy(), int(frames), np.array(start_u_C, dtype=float))
 
 

@@ -25,14 +25,14 @@ def measure_leg_edges(
     """Edges of the six legs at X_WE as measured: eq. (15)-(16) then the noise of Section VI-A.
 
     Noise is drawn for all 12 edges in leg order (edge 1 then edge 2) whether a leg is visible or
-    not, so the random stream does not depend on visibility. rng may be None when amplitude is 0.
+    not, so the random stream does not depend on visibility; the edges of the legs not visible are
+    zeros (obs.visible is the mask). rng may be None when amplitude is 0.
     Self-occlusion (models/occlusion.py) as in observe_legs: None takes the camera's setting.
     """
     obs = observe_legs(geometry, camera, X_WE, model_occlusions=model_occlusions,
                        min_visible_fraction=min_visible_fraction)
     if amplitude_rad == 0.0:
         return obs
-    clean = np.where(np.isnan(obs.edges), 0.0, obs.edges)
-    noisy = perturb_unit_vectors(clean, amplitude_rad, rng)
-    noisy[~obs.visible] = np.nan
+    noisy = perturb_unit_vectors(obs.edges, amplitude_rad, rng)
+    noisy[~obs.visible] = 0.0
     return LegObservation(noisy, obs.visible, obs.u_C, obs.p_CA, obs.visible_fraction)

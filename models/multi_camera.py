@@ -1,4 +1,4 @@
-"""Several cameras looking at the legs: the fused leg direction and the freshness rule (issue 11).
+"""Several cameras looking at the legs: the fused leg direction and the freshness rule.
 
 Every edge h^e of leg i seen by camera k is the normal of the interpretation plane through C_k that
 contains the leg's axis, so the leg direction u_i is orthogonal to it, whatever camera saw it (eq. 15-16

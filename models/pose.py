@@ -51,7 +51,6 @@ class Pose:
         return Pose(dR @ self.R, dR @ self.p + np.asarray(v_AO) * dt)
 
     def to_drake(self):
-
         return RigidTransform(RotationMatrix(self.R), self.p)
 
     @staticmethod

@@ -1,4 +1,4 @@
-"""`FrameGrabber`: latches each frame of one camera with its time stamp, as a frame grabber does (issue 11, item 4).
+"""`FrameGrabber`: latches each frame of one camera with its time stamp, as a frame grabber does.
 
 Several cameras run at their own rates and phases; the fusion (systems/multi_camera_fusion.py) needs each
 camera's latest frame and its age. The grabber copies the camera's held outputs just after each of its

@@ -111,7 +111,6 @@ class LegCamera(LeafSystem):
         rng = state.get_mutable_abstract_state(self._rng_index).get_mutable_value()
         obs = measure_leg_edges(self._geometry, self._camera, Pose(X.rotation().matrix(), X.translation()),
                                 float(np.deg2rad(noise_deg)), rng)
-        edges = np.where(obs.visible[:, None, None], obs.edges, 0.0)
         discrete = state.get_mutable_discrete_state()
-        discrete.set_value(self._edges_index, edges.reshape(36))
+        discrete.set_value(self._edges_index, obs.edges.reshape(36))
         discrete.set_value(self._visibility_index, obs.visible.astype(float))

@@ -11,7 +11,7 @@ Why a speed limit: the discrete plant integrates each body's pose to first order
 the six loops open by a second-order drift ~ (v dt)^2 / q per step that SAP's ball constraints
 then pull back; it grows with the square of the leg speed (3.4 um at the 0.18 m/s start of a
 lambda = 2 run, 5 ms step). Limiting the leg speed to 0.08 m/s keeps it below 1 um in every
-issue-3 run (docs/plant.md); a limit on the acceleration instead does not (measured there).
+run of docs/plant.md; a limit on the acceleration instead does not (measured there).
 
 SAP's implicit PD acts on the positions at the END of the step, q_{n+1}. The output therefore
 looks one step ahead: q_d = clamp(q_target + dt v), v_d = (q_d - q_target)/dt with v the
@@ -30,8 +30,8 @@ from legvision.models.hexapod import HexapodGeometry
 # Measured in docs/plant.md (tracking error vs integrated target, 2 cm/s command).
 DEFAULT_KP = 1.0e6
 DEFAULT_KD = 2.0e3
-# Largest leg speed (m/s) of the drive, a property of the actuators. docs/plant.md: every issue-3
-# run keeps its ball constraints below 1 um; the default run (0.088 m/s peak) barely changes.
+# Largest leg speed (m/s) of the drive, a property of the actuators. In every run of docs/plant.md
+# the drive keeps its ball constraints below 1 um; the default run (0.088 m/s peak) barely changes.
 DEFAULT_MAX_LEG_SPEED = 0.08
 
 

@@ -1,4 +1,4 @@
-"""`MultiCameraLegFusion`: one leg direction u_i in the reference camera C0 from the edges of every camera (issue 11).
+"""`MultiCameraLegFusion`: one leg direction u_i in the reference camera C0 from the edges of every camera.
 
 A thin Drake shell over `models.multi_camera.fuse_leg_directions`: each camera's latched frame (from a
 systems.frame_grabber.FrameGrabber) is used when it is fresh (at most `max_age_s` old at the time of

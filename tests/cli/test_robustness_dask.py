@@ -1,4 +1,4 @@
-"""Campaigns on a real local Dask cluster that loses a worker or its scheduler (issue 17, items 1-2).
+"""Campaigns on a real local Dask cluster that loses a worker or its scheduler.
 
 The scheduler and two single-thread workers run as separate processes on 127.0.0.1, started and
 stopped here by PID; `legvision calibrate` is the subject, in a subprocess. A lost worker's tasks are

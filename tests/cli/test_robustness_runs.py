@@ -1,4 +1,4 @@
-"""Runs that fail say so (issue 17): the CLI is the subject, in a subprocess, for each failure a run can meet
+"""Runs that fail say so: the CLI is the subject, in a subprocess, for each failure a run can meet
 after its input was accepted. docs/cli_robustness.md lists the exit codes and guards these tests hold."""
 from __future__ import annotations
 
@@ -89,7 +89,7 @@ def test_no_pool_worker_outlives_a_killed_campaign(tmp_path):
         time.sleep(0.1)
 
 
-# --- input files that are not what they claim (item 7) and implausible calibrations (item 9) --------------
+# --- input files that are not what they claim and implausible calibrations ---------------------------
 
 
 def _calibration(p_CA, made_for=None) -> str:

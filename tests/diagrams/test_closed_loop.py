@@ -51,7 +51,7 @@ def test_joint_velocities_are_smooth(default_run):
     assert np.all(np.abs(np.diff(np.sign(q_dot[q_dot.shape[0] // 10:]), axis=0)).max(axis=0) == 0)
 
 
-def test_summary_has_the_issue_keys(default_run):
+def test_summary_has_the_documented_keys(default_run):
     keys = {"final_position_error_mm", "final_orientation_error_deg", "final_error_norm_sq", "fitted_decay_rate",
             "gain", "noise_deg", "duration_s", "wall_time_s", "real_time_factor", "constraint_violation_max_m",
             "stroke_ok", "tail_mean_position_error_mm", "tail_mean_orientation_error_deg", "tail_max_position_error_mm",

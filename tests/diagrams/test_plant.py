@@ -1,4 +1,4 @@
-"""The multibody hexapod plant and its leg velocity actuation (issue 3, items 1-2).
+"""The multibody hexapod plant and its leg velocity actuation.
 
 Each check compares the Drake plant with models/ computed independently: IK (eq. 2-3) for the
 initial state, forward kinematics for the platform pose, the integral of the command for the legs.

@@ -42,7 +42,7 @@ def test_camera_that_looks_away_sees_nothing(cfg):
     cam = cfg.camera
     away = CameraModel(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, look_at([1.0, 0, 0.35], [2.0, 0, 0.35]))
     obs = observe_legs(cfg.geometry, away, cfg.geometry.home_pose())
-    assert not obs.visible.any() and np.all(np.isnan(obs.edges))
+    assert not obs.visible.any() and np.all(obs.edges == 0.0)
 
 
 def test_leg_axis_through_the_optical_centre_is_not_visible(cfg):
@@ -56,7 +56,7 @@ def test_leg_axis_through_the_optical_centre_is_not_visible(cfg):
     cam = CameraModel(1024, 768, 300.0, 300.0, 511.5, 383.5, look_at(position, A + 0.5 * u + [1e-3, 0, 0]))
     obs = observe_legs(g, cam, X)
     assert not obs.visible[0]
-    assert np.all(np.isnan(obs.edges[0]))
+    assert np.all(obs.edges[0] == 0.0)
 
 
 def test_segments_visible_threshold_on_the_axis_distance_and_the_image(cfg):

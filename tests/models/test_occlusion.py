@@ -26,7 +26,7 @@ def camera_behind(cfg, near, far, distance=0.25):
 @pytest.mark.parametrize("near, far", [(3, 0), (0, 3), (1, 4)])
 def test_leg_behind_a_nearer_leg_is_flagged_and_the_nearer_one_is_not(cfg, near, far):
     obs = observe_legs(cfg.geometry, camera_behind(cfg, near, far), cfg.geometry.home_pose())
-    assert not obs.visible[far] and np.all(np.isnan(obs.edges[far]))
+    assert not obs.visible[far] and np.all(obs.edges[far] == 0.0)
     assert np.all(obs.visible_fraction[far] < 0.1)
     assert obs.visible[near] and np.all(obs.visible_fraction[near] > 0.9)
     # The same camera without the occlusion model sees both.

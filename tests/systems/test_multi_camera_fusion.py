@@ -1,4 +1,4 @@
-"""MultiCameraLegFusion and FrameGrabber: the several-camera leg observation (issue 11)."""
+"""MultiCameraLegFusion and FrameGrabber: the several-camera leg observation."""
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
