@@ -37,6 +37,7 @@ from legvision.models.calibration_problem import (
 )
 from legvision.models.errors import CalibrationError, ConfigError
 from legvision.models.hexapod import inverse_kinematics
+from legvision.models.io import new_figure, save_figure_atomic
 
 CRITERIA = ("a-optimal", "d-optimal", "heuristic", "random")
 CANDIDATE_SETS = ("extremal", "grid")
@@ -231,14 +232,8 @@ def design_curve(problem: CalibrationProblem, counts, noise_deg: float, reps: in
 
 def plot_design_curve(curve: dict, path) -> None:
     """Median point error against the number of configurations, one line per criterion (+ CRLB RMS dashed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from legvision.models.io import save_figure_atomic
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig = new_figure(figsize=(6.4, 4.2))
+    ax = fig.subplots()
     for criterion in dict.fromkeys(r["criterion"] for r in curve["rows"]):
         rows = [r for r in curve["rows"] if r["criterion"] == criterion]
         line, = ax.plot([r["configurations"] for r in rows], [r["median_point_error_mm"] for r in rows], "o-", label=f"{criterion} (median)")

@@ -1,4 +1,4 @@
-"""`legvision compare`: the leg-direction servo against what a user would pick instead (issue 14, docs/compare.md).
+"""`legvision compare`: the leg-direction servo against what a user would pick instead (docs/compare.md).
 
 Every controller runs from the same start to the same goal with the same noise amplitude and seed,
 under the same sweeps: image noise (the Section VI-A amplitude, on leg edges or target bearings) and
@@ -30,7 +30,7 @@ from legvision.models.eye_in_hand import (
     eye_in_hand_inverse_jacobian,
 )
 from legvision.models.hexapod import inverse_kinematics
-from legvision.models.io import save_figure_atomic
+from legvision.models.io import new_figure, save_figure_atomic
 from legvision.models.pose import pose_between
 from legvision.models.so3 import rotation_angle_between
 from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
@@ -209,21 +209,12 @@ def table_text(result: dict) -> str:
     return "\n".join(lines)
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def save_figures(result: dict, series: dict, out) -> list[str]:
     """compare_sweeps.png (tail mean error against noise and against model error) and compare_errors.png (errors against time)."""
-    plt = _pyplot()
     names = result["controllers"]
     rows = result["rows"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig = new_figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2)
     for ax, key, label in ((axes[0], "noise_deg", "image noise (deg)"), (axes[1], "model_error_mm", "model error (mm)")):
         for name in names:
             pts = sorted((r[key], r["tail_mean_position_error_mm"]) for r in rows if r["controller"] == name
@@ -237,10 +228,10 @@ def save_figures(result: dict, series: dict, out) -> list[str]:
             ax.legend()
     fig.tight_layout()
     files = [save_figure_atomic(fig, f"{out}/compare_sweeps.png").name]
-    plt.close(fig)
     worst_model = max((s for _, s in series), key=lambda s: (s.model_error_mm, -s.noise_deg))
     shown = [ErrorSetting(0.0, 0.0)] + ([worst_model] if worst_model.model_error_mm > 0 else [])
-    fig, axes = plt.subplots(1, len(shown), figsize=(5 * len(shown), 4), squeeze=False)
+    fig = new_figure(figsize=(5 * len(shown), 4))
+    axes = fig.subplots(1, len(shown), squeeze=False)
     for ax, setting in zip(axes[0], shown):
         for name in names:
             s = series.get((name, setting))
@@ -253,5 +244,4 @@ def save_figures(result: dict, series: dict, out) -> list[str]:
         ax.legend()
     fig.tight_layout()
     files.append(save_figure_atomic(fig, f"{out}/compare_errors.png").name)
-    plt.close(fig)
     return files
