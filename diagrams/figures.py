@@ -15,7 +15,7 @@ FIGURE_NAMES = ("leg_errors.png", "joint_velocities.png", "trajectories.png")
 LEG_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
-def leg_errornew_figure(result):
+def leg_error_figure(result):
     """Fig. 7: per-leg e_i^T e_i (eq. 20) on a log scale, with the e^(-2 lambda t) reference."""
     fig = new_figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(1, 1, 1)
@@ -36,7 +36,7 @@ def leg_errornew_figure(result):
     return fig
 
 
-def joint_velocitynew_figure(result):
+def joint_velocity_figure(result):
     """Fig. 8: the commanded joint velocities q_dot of eq. (32)."""
     fig = new_figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(1, 1, 1)
@@ -50,7 +50,7 @@ def joint_velocitynew_figure(result):
     return fig
 
 
-def trajectorynew_figure(result, cfg):
+def trajectory_figure(result, cfg):
     """Fig. 9: platform centre trajectory in 3-D (top) and each leg's image trajectory (bottom).
 
     In the image: the projected leg axis A_iB_i at the start (dashed) and the goal (dash-dotted),
@@ -96,7 +96,7 @@ def trajectorynew_figure(result, cfg):
     return fig
 
 
-def error_historynew_figure(results: dict, path, title: str) -> Path:
+def error_history_figure(results: dict, path, title: str) -> Path:
     """E^T E (eq. 20) against time, log scale, one curve per labelled closed-loop result (Fig. 10 style)."""
     fig = new_figure(figsize=(6.4, 4.0))
     ax = fig.add_subplot(1, 1, 1)
@@ -113,5 +113,5 @@ def error_historynew_figure(results: dict, path, title: str) -> Path:
 def save_figures(result, cfg, out_dir) -> list[Path]:
     """Write the three PNG figures into out_dir (atomically); returns their paths."""
     out_dir = Path(out_dir)
-    figures = (leg_errornew_figure(result), joint_velocitynew_figure(result), trajectorynew_figure(result, cfg))
+    figures = (leg_error_figure(result), joint_velocity_figure(result), trajectory_figure(result, cfg))
     return [save_figure_atomic(fig, out_dir / name) for fig, name in zip(figures, FIGURE_NAMES)]
