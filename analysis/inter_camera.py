@@ -22,6 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from legvision.analysis.calibration.bundle import (_edge_weights, _jacobians, _levenberg_marquardt, _normal_blocks,
                                                    _schur, partial_mask, predicted_edges, tangent_basis)
+from legvision.analysis.calibration.crlb import crlb_linear, rms_point_error_bound
 from legvision.analysis.calibration.linear import estimate_linear_batch
 from legvision.models.calibration_problem import CalibrationProblem, assemble, extremal_leg_lengths, noise_sigma
 from legvision.models.camera import CameraModel, observe_legs
@@ -289,3 +290,42 @@ def camera_models_with_poses(cameras, X_C0C: list) -> list[CameraModel]:
     """The cameras re-posed so that camera k sits at X_WC0 X_C0Ck (camera 0's pose kept): what a calibration implies."""
     X_WC0 = cameras[0].X_WC
     return [replace(c, X_WC=X_WC0 @ X) for c, X in zip(cameras, X_C0C)]
+
+
+def calibration_campaign(problem: MultiCameraProblem, noise_deg: float, reps: int, seed: int,
+                         progress=None) -> tuple[dict, MultiCameraCalibration]:
+    """`reps` noisy calibrations (repetition r draws from default_rng(SeedSequence([seed, r]))): RMS errors of the A_i
+    (joint, and camera 0 alone by eq. 39) and of the camera poses beside their CRLBs; returns (summary, repetition 0)."""
+    amplitude = float(np.deg2rad(noise_deg))
+    A_errors, single_errors, pose_errors, first = [], [], [], None
+    for r in range(reps):
+        rng = np.random.default_rng(np.random.SeedSequence([seed, r]).generate_state(1, np.uint64)[0])
+        est = calibrate_cameras(problem, measured_edges(problem, amplitude, rng), amplitude)
+        first = first or est
+        A_errors.append(est.p_C0A - problem.p_C0A_true)
+        single_errors.append(est.per_camera_p_CA[0] - problem.p_C0A_true)
+        pose_errors.append(camera_pose_errors(est.X_C0C, problem.X_C0C_true))
+        if progress:
+            progress(r + 1, reps)
+    A_errors, single_errors, pose_errors = np.array(A_errors), np.array(single_errors), np.array(pose_errors)
+    rms = lambda e: float(np.sqrt(np.mean(np.sum(e**2, axis=-1))))  # noqa: E731
+    summary = {"cameras": problem.K, "configurations_used": problem.n, "noise_deg": noise_deg, "reps": reps, "seed": seed,
+               "legs_seen_per_camera": problem.visible.sum(axis=1).tolist()}
+    if amplitude > 0:
+        A_crlb, pose_crlb = crlb_cameras(problem, amplitude)
+        single_crlb = crlb_linear(problem.camera_problem(0), amplitude)
+        summary["joint_rms_point_error_mm"] = 1e3 * rms(A_errors)
+        summary["joint_crlb_rms_point_error_mm"] = 1e3 * rms_point_error_bound(A_crlb)
+        summary["camera0_linear_rms_point_error_mm"] = 1e3 * rms(single_errors)
+        summary["camera0_linear_crlb_rms_point_error_mm"] = 1e3 * rms_point_error_bound(single_crlb)
+        summary["camera_poses"] = [
+            {"camera": k + 1,
+             "rms_rotation_error_deg": float(np.rad2deg(rms(pose_errors[:, k, :3]))),
+             "crlb_rms_rotation_error_deg": float(np.rad2deg(np.sqrt(np.trace(pose_crlb[k][:3, :3])))),
+             "rms_position_error_mm": 1e3 * rms(pose_errors[:, k, 3:]),
+             "crlb_rms_position_error_mm": float(1e3 * np.sqrt(np.trace(pose_crlb[k][3:, 3:])))}
+            for k in range(problem.K - 1)]
+    else:
+        summary["joint_max_point_error_mm"] = float(1e3 * np.max(np.linalg.norm(A_errors, axis=-1)))
+        summary["max_camera_pose_error"] = float(np.max(np.abs(pose_errors))) if pose_errors.size else 0.0
+    return summary, first

@@ -16,7 +16,10 @@ DESCRIPTION = (
     "instead: images and tracker are deterministic, so there is ONE repetition (DIR/reps/rep_000000.json); "
     "--reps N then sets the repetitions of the geometric camera run beside it at the matched noise "
     "amplitude (--noise-deg, default 0.03 deg, measured by 'legvision image-noise'), and DIR also gets "
-    "annotated frames (calibration_frame_*.png) and calibration_configurations.gif."
+    "annotated frames (calibration_frame_*.png) and calibration_configurations.gif. "
+    "With several cameras ([[camera]] tables): eq. (39) per camera, each camera's pose in the first camera's "
+    "frame from the shared legs, then one joint bundle adjustment over all cameras with its CRLB; "
+    "calibration.json then holds the camera poses (docs/multi_camera.md)."
 )
 
 
@@ -72,6 +75,8 @@ def run(args) -> int:
         raise ConfigError(f"--seed must be a non-negative integer, got {seed}")
     if not (args.dask_timeout > 0 and args.dask_timeout != float("inf")):
         raise ConfigError(f"--dask-timeout must be a positive number of seconds, got {args.dask_timeout}")
+    if len(cfg.cameras) > 1:
+        return run_several_cameras(args, cfg, seed)
     if args.camera == "rendered":
         if args.design or args.configurations is not None or args.design_curve:
             raise ConfigError("--design/--design-curve choose among the geometric camera's configurations; not with --camera rendered")
@@ -220,4 +225,60 @@ def run_rendered(args, cfg, seed: int) -> int:
                             "configurations_tracked_per_leg": summary["configurations_tracked_per_leg"]},
                      cfg=cfg)
     _report(args, summary, problem)
+    return 0
+
+
+def run_several_cameras(args, cfg, seed: int) -> int:
+    """Several cameras: the calibration from the legs of analysis/inter_camera.py, --reps repetitions."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from legvision.analysis.inter_camera import calibration_campaign, multi_camera_configurations
+    from legvision.cli.common import check_output_folder
+    from legvision.models.calibration_file import save_calibration
+    from legvision.models.errors import ConfigError
+    from legvision.models.io import to_json_text, write_json_atomic
+
+    if args.camera == "rendered" or args.path != "kinematic" or args.dask_scheduler:
+        raise ConfigError("several cameras are calibrated with the geometric camera on the kinematic path, in-process "
+                          "(--camera rendered, --path diagram and --dask-scheduler are for one camera)")
+    noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
+    reps = 1 if args.reps is None else args.reps
+    if not (noise_deg >= 0 and noise_deg != float("inf")) or reps < 1:
+        raise ConfigError(f"--noise-deg must be a non-negative angle and --reps at least 1, got {noise_deg}, {reps}")
+    out = Path(args.out)
+    check_output_folder(out)
+    problem = multi_camera_configurations(cfg.geometry, cfg.camera_models)
+
+    def progress(r, n):
+        if not args.quiet:
+            sys.stderr.write(f"\rcalibrate {problem.K} cameras: repetition {r}/{n}")
+            sys.stderr.write("\n" if r == n else "")
+
+    summary, first = calibration_campaign(problem, noise_deg, reps, seed, progress)
+    summary = {"method": "joint bundle over the cameras (eq. 39 per camera, absolute orientation, bundle)",
+               "camera_names": list(cfg.camera_names), **summary}
+    write_json_atomic(out / "summary.json", summary)
+    save_calibration(out / "calibration.json", first.p_C0A, "multi-camera", noise_deg, seed, problem.n,
+                     p_CA_std=np.sqrt(np.diagonal(first.p_C0A_cov, axis1=1, axis2=2)),
+                     extra={"repetition": 0, "variance_factor": first.variance_factor,
+                            "camera_pose_std": [np.sqrt(np.diag(c)) for c in first.pose_cov]},
+                     cameras=list(zip(cfg.camera_names, first.X_C0C)))
+    if args.json:
+        print(to_json_text(summary), end="")
+        return 0
+    print(f"{problem.K} cameras, noise {noise_deg:g} deg, {reps} repetition(s), {problem.n} configurations; "
+          f"legs seen per camera {summary['legs_seen_per_camera']}")
+    if "joint_rms_point_error_mm" in summary:
+        print(f"  A_i in C0: joint RMS {summary['joint_rms_point_error_mm']:.3f} mm (CRLB "
+              f"{summary['joint_crlb_rms_point_error_mm']:.3f} mm); camera 0 alone by eq. (39) "
+              f"{summary['camera0_linear_rms_point_error_mm']:.3f} mm (CRLB {summary['camera0_linear_crlb_rms_point_error_mm']:.3f} mm)")
+        for c in summary["camera_poses"]:
+            print(f"  camera {c['camera']} in C0: RMS {c['rms_rotation_error_deg']:.4f} deg (CRLB "
+                  f"{c['crlb_rms_rotation_error_deg']:.4f}), {c['rms_position_error_mm']:.3f} mm (CRLB {c['crlb_rms_position_error_mm']:.3f})")
+    else:
+        print(f"  noise-free: max point error {summary['joint_max_point_error_mm']:.2e} mm, "
+              f"camera poses within {summary['max_camera_pose_error']:.1e}")
+    print(f"  results in {out}/ (summary.json, calibration.json with the camera poses)")
     return 0

@@ -28,8 +28,9 @@ def add_arguments(p):
     p.add_argument("--no-joint-sensors", action="store_true", help="use q_med instead of the encoders in eq. (27)")
     p.add_argument("--seed", type=int, help="noise seed (default: config noise.seed)")
     p.add_argument("--calibration", metavar="FILE", help="servo with the ^cA_i of this calibration file (legvision calibrate) instead of the true ones")
-    p.add_argument("--camera", choices=("geometric", "rendered"), default="geometric",
-                   help="geometric: exact edges + noise model; rendered: VTK images + edge tracker (slow)")
+    p.add_argument("--camera", choices=("geometric", "rendered"), default=None,
+                   help="make every configured camera geometric (exact edges + noise model) or rendered (VTK images + "
+                        "edge tracker, slow); default: each camera's camera.kind (geometric)")
     p.add_argument("--camera-rate", type=float, metavar="HZ", help="camera (and controller) rate (default: config camera.rate_hz = 50, or rendered_rate_hz = 15 with --camera rendered)")
     p.add_argument("--goal-translation", metavar="X,Y,Z", help="goal offset in the start platform frame, m (default: config, 0,0,0.1)")
     p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0; negative values as -15,0,0)")
@@ -49,7 +50,7 @@ def add_arguments(p):
 
 def shorthand_overrides(args) -> list[tuple[str, str, object]]:
     """The command's own flags as configuration overrides (they win over --config and --set)."""
-    rate_key = "rendered_rate_hz" if args.camera == "rendered" else "rate_hz"
+    rate_key = "rendered_rate_hz" if args.camera == "rendered" else "rate_hz"  # of camera 0
     flags = [("noise", "amplitude_deg", args.noise_deg), ("scenario", "duration", args.duration),
              ("controller", "gain", args.gain), ("noise", "seed", args.seed), ("camera", rate_key, args.camera_rate),
              ("controller", "adaptive", True if args.adaptive else None),
@@ -187,13 +188,17 @@ def run(args) -> int:
     from pathlib import Path
 
     from legvision.cli.common import claim_output_folder
-    from legvision.models.calibration_file import load_calibration
+    from legvision.models.calibration_file import check_calibration_cameras, load_calibration
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text
 
     cfg = load_config(args.config, [*args.set, *shorthand_overrides(args)])
-    p_CA = load_calibration(args.calibration, cfg)["p_CA"] if args.calibration else None
+    p_CA, R_C0C = None, None
+    if args.calibration:
+        calibration = load_calibration(args.calibration, cfg)
+        p_CA = calibration["p_CA"]
+        R_C0C = [X.R for X in check_calibration_cameras(args.calibration, calibration, len(cfg.cameras))]
     out = Path(args.out)
     claim_output_folder(out, args)  # writable (tried, so it also holds for root and /proc), locked, this run's
     check_memory(cfg, args.camera)

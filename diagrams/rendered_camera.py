@@ -110,27 +110,32 @@ class RenderedLegCamera:
 
 
 def add_rendered_leg_camera(builder, hexapod, cfg, rate_hz: float | None = None, start_pose: Pose | None = None,
-                            region_of_interest: bool = True):
+                            region_of_interest: bool = True, camera: CameraModel | None = None, name_suffix: str = "",
+                            phase_s: float = 0.0):
     """Add renderer, RgbdSensor and LegEdgeTracker to `builder` for the plant `hexapod` (docs/interfaces.md).
 
     rate_hz: frame rate (default camera.rendered_rate_hz of the configuration). start_pose: the known pose the
     tracker starts from (default the home pose, Section VI-B); use `.initialize` for another one later.
     region_of_interest: feed the tracker through a RegionOfInterestCamera (only the rectangle it needs
-    is rendered); False: the full RgbdSensor image.
+    is rendered); False: the full RgbdSensor image. Several cameras: `camera` (default cfg.camera) is the one
+    to add, `name_suffix` tells its systems apart, `phase_s` delays its frames after k / rate_hz; every camera
+    renders with the one VTK engine of the scene graph.
     """
 
     rate = cfg.camera_settings.rendered_rate_hz if rate_hz is None else float(rate_hz)
+    model = cfg.camera if camera is None else camera
     ensure_renderer(hexapod.scene_graph)
-    sensor = builder.AddSystem(make_rgbd_sensor(hexapod.scene_graph, cfg.camera))
-    sensor.set_name("rendered_leg_camera")
+    sensor = builder.AddSystem(make_rgbd_sensor(hexapod.scene_graph, model))
+    sensor.set_name(f"rendered_leg_camera{name_suffix}")
     builder.Connect(hexapod.scene_graph.get_query_output_port(), sensor.query_object_input_port())
     settings = TrackerSettings(observed_length=hexapod.observed_length)
     start = cfg.geometry.home_pose() if start_pose is None else start_pose
-    tracker = builder.AddSystem(LegEdgeTracker(cfg.geometry, cfg.camera, settings, rate, start))
+    tracker = builder.AddSystem(LegEdgeTracker(cfg.geometry, model, settings, rate, start, phase_s=phase_s))
+    tracker.set_name(f"leg_edge_tracker{name_suffix}")
     roi = None
     if region_of_interest:
-        roi = builder.AddSystem(RegionOfInterestCamera(cfg.camera, color_render_camera, hexapod.scene_graph.world_frame_id()))
-        roi.set_name("region_of_interest_camera")
+        roi = builder.AddSystem(RegionOfInterestCamera(model, color_render_camera, hexapod.scene_graph.world_frame_id()))
+        roi.set_name(f"region_of_interest_camera{name_suffix}")
         builder.Connect(hexapod.scene_graph.get_query_output_port(), roi.GetInputPort("query_object"))
         builder.Connect(tracker.GetOutputPort("region_of_interest"), roi.GetInputPort("region"))
         builder.Connect(roi.GetOutputPort("color_image"), tracker.get_input_port(0))

@@ -8,6 +8,8 @@ keys the ^cA_i depend on), "extra": {...}}.
 `load_calibration(path, cfg)` refuses a file that cannot be the ^cA_i of `cfg`'s robot seen by its
 camera: made for another robot or camera (made_for), points not in front of the camera, or points whose
 distances between each other are not the base's (identical points, millimetres instead of metres).
+With several cameras also "cameras": [{"name": str, "R_C0C": 3x3, "p_C0C": [x, y, z]} per camera, camera 0
+first (identity)], and p_CA is in C0 (docs/multi_camera.md); a file without "cameras" holds one camera.
 """
 from __future__ import annotations
 
@@ -18,6 +20,9 @@ import numpy as np
 
 from legvision.models.errors import ConfigError
 from legvision.models.io import read_json, write_json_atomic
+from legvision.models.pose import Pose
+
+ROTATION_TOL = 1e-6
 
 FORMAT = "legvision-calibration/1"
 # The configuration keys that determine the ^cA_i (robot geometry; camera intrinsics and pose).
@@ -37,7 +42,8 @@ def made_for(cfg) -> dict[str, dict[str, Any]]:
 
 
 def save_calibration(path, p_CA, method: str, noise_deg: float, seed: int, configurations_used: int,
-                     p_CA_std=None, extra: dict[str, Any] | None = None, cfg=None) -> Path:
+                     p_CA_std=None, extra: dict[str, Any] | None = None, cfg=None, cameras: list | None = None) -> Path:
+    """cameras: several cameras, [(name, X_C0C Pose)] camera 0 first; p_CA then in C0."""
     data = {
         "format": FORMAT,
         "method": method,
@@ -49,7 +55,40 @@ def save_calibration(path, p_CA, method: str, noise_deg: float, seed: int, confi
         "made_for": None if cfg is None else made_for(cfg),
         "extra": extra or {},
     }
+    if cameras is not None:
+        data["cameras"] = [{"name": name, "R_C0C": X.R, "p_C0C": X.p} for name, X in cameras]
     return write_json_atomic(path, data)
+
+
+def calibration_camera_poses(path, data: dict) -> list[Pose]:
+    """The camera poses X_C0Ck of a loaded calibration (one identity for a single-camera file), checked."""
+    cameras = data.get("cameras")
+    if cameras is None:
+        return [Pose(np.eye(3), np.zeros(3))]
+    poses = []
+    try:
+        for c in cameras:
+            R, p = np.asarray(c["R_C0C"], dtype=float), np.asarray(c["p_C0C"], dtype=float)
+            if R.shape != (3, 3) or p.shape != (3,) or not (np.all(np.isfinite(R)) and np.all(np.isfinite(p))):
+                raise ValueError
+            if np.max(np.abs(R.T @ R - np.eye(3))) > ROTATION_TOL or np.linalg.det(R) < 0:
+                raise ConfigError(f"calibration {path}: camera {c.get('name')!r}: R_C0C is not a rotation")
+            poses.append(Pose(R, p))
+    except (KeyError, TypeError, ValueError):
+        raise ConfigError(f"calibration {path}: cameras must be a list of {{name, R_C0C (3x3), p_C0C (3)}}") from None
+    if not poses:
+        raise ConfigError(f"calibration {path}: an empty camera list")
+    return poses
+
+
+def check_calibration_cameras(path, data: dict, n_cameras: int) -> list[Pose]:
+    """The file's camera poses; ConfigError when it holds another number of cameras than the configuration."""
+    poses = calibration_camera_poses(path, data)
+    if len(poses) != n_cameras:
+        raise ConfigError(f"calibration {path} holds {len(poses)} camera(s), the configuration {n_cameras}; "
+                          "calibrate with the same configuration")
+    return poses
+
 
 
 def _same(a, b) -> bool:

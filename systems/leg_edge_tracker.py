@@ -33,7 +33,7 @@ class LegEdgeTracker(LeafSystem):
     """
 
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel, settings: TrackerSettings, rate_hz: float,
-                 start_pose: Pose):
+                 start_pose: Pose, phase_s: float = 0.0):
         super().__init__()
         self.tracking = LegEdgeTracking(geometry, camera, settings)
         memory = self.tracking.start(start_pose)
@@ -42,7 +42,7 @@ class LegEdgeTracker(LeafSystem):
         self._edges_index = self.DeclareDiscreteState(memory.last.reshape(36))
         self._valid_index = self.DeclareDiscreteState(memory.known.astype(float))
         self._uncertainty_index = self.DeclareDiscreteState(12)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / rate_hz, 0.0, self._on_frame)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / rate_hz, float(phase_s), self._on_frame)  # frames at k/rate + phase
         self.DeclareForcedUnrestrictedUpdateEvent(self._on_frame)  # CalcForcedUnrestrictedUpdate: one frame now
         self.DeclareStateOutputPort("leg_edges", self._edges_index)
         self.DeclareStateOutputPort("leg_visibility", self._valid_index)
