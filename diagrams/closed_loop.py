@@ -13,6 +13,10 @@ What changes from one run to the next lives in the context, not in the built sys
 parameters), the noise amplitude and seed (LegCamera's parameter; its random generator is state).
 So one `build_closed_loop` serves every run with the same robot, camera, servoed legs and plant
 settings (`run_structure`): `new_run_context` then `run_and_log`, or `simulate_closed_loop(loop=...)`.
+
+Several cameras (docs/multi_camera.md): diagrams/leg_cameras.py adds every configured camera, a
+FrameGrabber each and the MultiCameraLegFusion in place of the estimator; the controller, its rate
+(camera 0's) and its frame C0 are unchanged.
 """
 from __future__ import annotations
 
@@ -25,8 +29,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from legvision.diagrams.leg_cameras import LegCameras, add_leg_cameras, camera_kinds, camera_seed
 from legvision.diagrams.plant import add_actuated_hexapod
-from legvision.diagrams.rendered_camera import add_rendered_leg_camera
 from legvision.models.camera import observe_legs
 from legvision.models.constrained_servo import ServoLimits
 from legvision.models.errors import ConfigError, KinematicsError, VisibilityError
@@ -39,7 +43,6 @@ from legvision.models.vision_kinematics import interaction_matrices_M, interacti
 from legvision.systems.desired_leg_directions import DesiredLegDirections, desired_leg_directions
 from legvision.systems.desired_leg_trajectory import DesiredLegTrajectory
 from legvision.systems.leg_camera import LegCamera
-from legvision.systems.leg_direction_estimator import LegDirectionEstimator
 from legvision.systems.leg_servo_controller import (
     STATUS_BLOCKED,
     STATUS_OK,
@@ -147,10 +150,11 @@ def check_scenario(cfg, start: Pose, goal: Pose, legs, p_CA: np.ndarray, camera:
                 f"{name} pose is outside the workspace: leg {i} would need {q[i]:.4f} m, "
                 f"stroke [{g.stroke_min}, {g.stroke_max}] m"
             )
-        seen = observe_legs(g, cfg.camera, pose).visible
+        seen = np.any([observe_legs(g, model, pose).visible for model in cfg.camera_models], axis=0)
         n_seen = int(seen[list(legs)].sum())
         if n_seen < 3:
-            raise VisibilityError(f"the camera sees only {n_seen} of the servoed legs {list(legs)} at the {name} pose (three needed)")
+            who = "the cameras together see" if len(cfg.camera_models) > 1 else "the camera sees"
+            raise VisibilityError(f"{who} only {n_seen} of the servoed legs {list(legs)} at the {name} pose (three needed)")
     rcond_start = goal_conditioning(cfg, start, legs, p_CA)
     if rcond_start < SINGULAR_RCOND:
         raise KinematicsError(
@@ -201,11 +205,12 @@ class ClosedLoopDiagram:
     latency_s: float  # controller update delay after each camera sample
     logged: dict  # name -> OutputPort, every signal sampled by `run_and_log`
     visualizer: object = None  # MeshcatVisualizer or None
+    cameras: LegCameras | None = None  # every camera (diagrams/leg_cameras.py); camera/rendered above are camera 0's
 
 
-def run_structure(cfg, camera: str) -> tuple:
-    """What a built closed loop fixes: camera kind, robot, [camera] table, servoed legs, joint sensors, plant settings,
-    the control law and its limits, a configured path.
+def run_structure(cfg, camera: str | None) -> tuple:
+    """What a built closed loop fixes: camera kinds, robot, [[camera]] tables, servoed legs, joint sensors, plant
+    settings, the control law and its limits, a configured path.
     Two configurations with the same structure can share one diagram (noise, seed, gain, goal, duration differ per run)."""
     s = cfg.settings
     c, sc = s.controller, s.scenario
@@ -213,31 +218,40 @@ def run_structure(cfg, camera: str) -> tuple:
     # A configured path is built into the diagram, with its start and goal.
     path = ((s.trajectory, sc.start_translation, sc.start_rotation_deg, sc.goal_translation, sc.goal_rotation_deg)
             if s.trajectory.path != "none" else ("none",))
-    return camera, s.robot, s.camera, tuple(c.legs), c.use_joint_sensors, s.simulation, law, path
+    return (tuple(camera_kinds(cfg, camera)), s.robot, s.camera, tuple(c.legs), c.use_joint_sensors, s.simulation, law,
+            path)
 
 
-def show_leg_camera(meshcat, camera, target_W) -> None:
-    """Draw the leg camera (a box along its optical axis) and view the scene from behind its shoulder."""
+def camera_label(kinds) -> str:
+    """summary.json's "camera": the kind of every camera, or "mixed"."""
+    return kinds[0] if len(set(kinds)) == 1 else "mixed"
+
+
+def show_leg_camera(meshcat, camera, target_W, path: str = "leg_camera", set_view: bool = True) -> None:
+    """Draw a leg camera (a box along its optical axis) at `path`; with set_view, view the scene from behind its shoulder."""
     X_WC = camera.X_WC.to_drake()
-    meshcat.SetObject("leg_camera/body", Box(0.06, 0.05, 0.09), Rgba(0.15, 0.35, 0.8, 1.0))
-    meshcat.SetTransform("leg_camera/body", X_WC @ RigidTransform([0.0, 0.0, -0.045]))
-    meshcat.SetObject("leg_camera/lens", Box(0.03, 0.03, 0.02), Rgba(0.05, 0.05, 0.05, 1.0))
-    meshcat.SetTransform("leg_camera/lens", X_WC @ RigidTransform([0.0, 0.0, 0.01]))
+    meshcat.SetObject(f"{path}/body", Box(0.06, 0.05, 0.09), Rgba(0.15, 0.35, 0.8, 1.0))
+    meshcat.SetTransform(f"{path}/body", X_WC @ RigidTransform([0.0, 0.0, -0.045]))
+    meshcat.SetObject(f"{path}/lens", Box(0.03, 0.03, 0.02), Rgba(0.05, 0.05, 0.05, 1.0))
+    meshcat.SetTransform(f"{path}/lens", X_WC @ RigidTransform([0.0, 0.0, 0.01]))
+    if not set_view:
+        return
     R = camera.X_WC.R
     eye = camera.X_WC.p - 0.3 * R[:, 2] + 0.8 * R[:, 0] + np.array([0.0, 0.0, 0.4])
     meshcat.SetCameraPose(eye, target_W)
 
 
-def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = None, camera: str = "geometric",
-                      meshcat=None, start: Pose | None = None) -> ClosedLoopDiagram:
-    """Plant + actuation + camera + estimator + desired directions + controller (+ Meshcat), wired.
+def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = None, camera: str | None = None,
+                      meshcat=None, start: Pose | None = None, R_C0C=None) -> ClosedLoopDiagram:
+    """Plant + actuation + cameras + estimator (or fusion) + desired directions + controller (+ Meshcat), wired.
 
     The servoed legs and joint sensors come from `cfg`; the default context's per-run parameters
     too (gain schedule, noise, seed), with `goal` (default: the scenario's) and `p_CA`, the ^cA_i the
-    controller uses (default: the true ones). `new_run_context` sets them for another run.
+    controller uses (default: the true ones), and R_C0C, the camera rotations the fusion uses (default:
+    the true ones). `new_run_context` sets them for another run. camera: "geometric"/"rendered" makes
+    every camera that kind; None: each camera's camera.kind.
     """
-    if camera not in CAMERAS:
-        raise ConfigError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    kinds = camera_kinds(cfg, camera)
     ctrl = cfg.controller
     legs = check_leg_selection(ctrl.legs)
     use_joint_sensors = ctrl.use_joint_sensors
@@ -247,18 +261,8 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
     p_CA = cfg.p_CA_true if p_CA is None else p_CA
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg)
-    cam, rendered = None, None
-    if camera == "geometric":
-        rate = cfg.camera_settings.rate_hz
-        cam = builder.AddNamedSystem("leg_camera", LegCamera(g, cfg.camera, cfg.noise_deg, rate, cfg.seed,
-                                                             hexapod.platform_body_index))
-        builder.Connect(hexapod.body_poses_output, cam.GetInputPort("body_poses"))
-        camera_outputs = {name: cam.GetOutputPort(name) for name in ("leg_edges", "leg_visibility", "leg_edges_pixels")}
-    else:
-        rate = cfg.camera_settings.rendered_rate_hz
-        rendered = add_rendered_leg_camera(builder, hexapod, cfg, rate_hz=rate, start_pose=start)
-        camera_outputs = {"leg_edges": rendered.leg_edges_output, "leg_visibility": rendered.leg_visibility_output}
-    estimator = builder.AddNamedSystem("leg_direction_estimator", LegDirectionEstimator(g, cfg.camera))
+    cameras = add_leg_cameras(builder, hexapod, cfg, camera, start, R_C0C)
+    cam, rendered, rate = cameras.geometric[0], cameras.rendered[0], cameras.rate_hz
     path = scenario_path(cfg, start if start is not None else cfg.start_pose(), goal)
     if path is None:
         desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
@@ -270,10 +274,8 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
     controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
         p_CA, g, ctrl.gain_schedule(), legs, use_joint_sensors, rate_hz=rate, latency_s=latency,
         law=ctrl.law, limits=limits, qp_solver=ctrl.qp_solver, singularity_measure=ctrl.singularity_measure))
-    for name in ("leg_edges", "leg_visibility"):
-        builder.Connect(camera_outputs[name], estimator.GetInputPort(name))
-    for name in ("leg_directions", "leg_validity"):
-        builder.Connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
+    builder.Connect(cameras.leg_directions_output, controller.GetInputPort("leg_directions"))
+    builder.Connect(cameras.leg_validity_output, controller.GetInputPort("leg_validity"))
     builder.Connect(desired.GetOutputPort("desired_leg_directions"), controller.GetInputPort("desired_leg_directions"))
     if path is not None and cfg.trajectory.feed_forward:
         builder.Connect(desired.GetOutputPort("desired_leg_direction_rates"),
@@ -285,24 +287,27 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(builder, hexapod.scene_graph, meshcat,
                                                     MeshcatVisualizerParams(publish_period=1.0 / 30.0))
-        show_leg_camera(meshcat, cfg.camera, np.asarray(cfg.camera_settings.target, dtype=float))
-    logged = {**camera_outputs,
-              **{name: estimator.GetOutputPort(name) for name in ("leg_directions", "leg_validity")},
+        for k, model in enumerate(cfg.camera_models):
+            show_leg_camera(meshcat, model, np.asarray(cfg.camera_settings.target, dtype=float),
+                            "leg_camera" if k == 0 else f"leg_camera_{k}", set_view=k == 0)
+    logged = {**cameras.logged,
+              "leg_directions": cameras.leg_directions_output, "leg_validity": cameras.leg_validity_output,
               **{name: controller.GetOutputPort(name) for name in
                  ("leg_velocity_command", "servo_error", "camera_twist", "servo_status", "qp_status")},
               "leg_lengths": hexapod.leg_lengths_output}
     return ClosedLoopDiagram(builder.Build(), hexapod, desired, controller, cam, rendered, run_structure(cfg, camera),
-                             rate, latency, logged, visualizer)
+                             rate, latency, logged, visualizer, cameras)
 
 
-def new_run_context(loop: ClosedLoopDiagram, cfg, goal: Pose | None = None, p_CA: np.ndarray | None = None):
+def new_run_context(loop: ClosedLoopDiagram, cfg, goal: Pose | None = None, p_CA: np.ndarray | None = None,
+                    R_C0C=None):
     """A fresh root context of `loop.diagram` with one run's goal (default: the scenario's), ^cA_i estimate
-    (default: the true ones), gain schedule, noise amplitude and seed (from `cfg`).
+    (default: the true ones), gain schedule, noise amplitude and seed (from `cfg`), and with several cameras
+    the camera rotations in C0 of the fusion (default: as built).
 
     Raises ConfigError when `cfg` needs another diagram (a different `run_structure`).
     """
-    camera = loop.structure[0]
-    if run_structure(cfg, camera) != loop.structure:
+    if (loop.structure[0],) + run_structure(cfg, None)[1:] != loop.structure:
         raise ConfigError("this closed-loop diagram was built for another robot, camera, leg selection or plant "
                           "settings than the configuration of the run")
     context = loop.diagram.CreateDefaultContext()
@@ -311,8 +316,14 @@ def new_run_context(loop: ClosedLoopDiagram, cfg, goal: Pose | None = None, p_CA
     controller_context = loop.controller.GetMyMutableContextFromRoot(context)
     loop.controller.set_p_CA_estimate(controller_context, cfg.p_CA_true if p_CA is None else p_CA)
     loop.controller.set_gain(controller_context, cfg.controller.gain_schedule())
-    if loop.camera is not None:
-        loop.camera.set_noise(loop.camera.GetMyMutableContextFromRoot(context), cfg.noise_deg, cfg.seed)
+    for k, cam in enumerate(loop.cameras.geometric if loop.cameras is not None else [loop.camera]):
+        if cam is not None:
+            cam.set_noise(cam.GetMyMutableContextFromRoot(context), cfg.noise_deg, camera_seed(cfg.seed, k))
+    if R_C0C is not None:
+        fusion = loop.cameras.estimator
+        if not hasattr(fusion, "set_camera_rotations"):
+            raise ConfigError("camera rotations apply to a loop with several cameras")
+        fusion.set_camera_rotations(fusion.GetMyMutableContextFromRoot(context), R_C0C)
     return context
 
 
@@ -363,8 +374,9 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
     if realtime_rate is not None:
         simulator.set_target_realtime_rate(float(realtime_rate))
     hexapod.set_initial_pose(context, start)
-    if loop.rendered is not None:
-        loop.rendered.initialize(context, start)
+    for rendered in loop.cameras.rendered if loop.cameras is not None else [loop.rendered]:
+        if rendered is not None:
+            rendered.initialize(context, start)
     port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in loop.logged.items()}
     actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
     period = 1.0 / loop.rate_hz
@@ -407,7 +419,7 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
                          float(times[-1]) if diverged else None)
 
 
-def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", meshcat=None,
+def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str | None = None, R_C0C=None, meshcat=None,
                          goal: Pose | None = None, record_html: bool = False, progress: bool = False,
                          realtime_rate: float | None = None, loop: ClosedLoopDiagram | None = None) -> ClosedLoopResult:
     """Run the leg-direction servo (eq. 32) on the multibody hexapod, with the settings of `cfg`.
@@ -415,7 +427,9 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     Args:
         cfg: the configuration (noise, gain, legs, duration, ...: `cfg.with_overrides` changes them).
         p_CA_estimate: the ^cA_i the controller uses (6, 3); default the true ones.
-        camera: "geometric" (exact edges + noise model) or "rendered" (VTK images + edge tracker).
+        camera: "geometric" (exact edges + noise model) or "rendered" (VTK images + edge tracker) for every
+            camera; None: each camera's camera.kind.
+        R_C0C: several cameras: their rotations in C0 (K, 3, 3) the fusion uses, e.g. a calibration's; default the true ones.
         goal: default cfg.goal_pose of the home pose.
         record_html: with meshcat, a standalone Meshcat recording in result.meshcat_html.
         progress: report the simulated time on stderr.
@@ -435,9 +449,11 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     schedule = ctrl.gain_schedule()
     if loop is None:
         loop = build_closed_loop(cfg, goal, p_CA, camera, meshcat, start)
-    elif loop.structure[0] != camera:
-        raise ConfigError(f"this closed-loop diagram has the {loop.structure[0]} camera, not the {camera} one")
-    context = new_run_context(loop, cfg, goal, p_CA)
+    elif loop.structure[0] != tuple(camera_kinds(cfg, camera)):
+        raise ConfigError(f"this closed-loop diagram has the {camera_label(loop.structure[0])} camera, "
+                          f"not the {camera_label(camera_kinds(cfg, camera))} one")
+    several = len(cfg.cameras) > 1 or loop.cameras.grabbers
+    context = new_run_context(loop, cfg, goal, p_CA, R_C0C if several else None)
     u_desired_C = loop.desired.u_desired_C(loop.desired.GetMyContextFromRoot(context))
     run = run_and_log(loop, start, duration, progress, realtime_rate, meshcat, record_html, context)
     n = len(run.times)
@@ -448,7 +464,8 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     simulated = duration + 2 * loop.latency_s
     result.summary = summarize(cfg, result, dict(
         gain=gain, adaptive_gain=schedule.adaptive, noise_deg=noise_deg, duration_s=duration, legs=list(legs),
-        use_joint_sensors=use_joint_sensors, seed=seed, camera=camera, camera_rate_hz=loop.rate_hz,
+        use_joint_sensors=use_joint_sensors, seed=seed, camera=camera_label(loop.structure[0]), camera_rate_hz=loop.rate_hz,
+        **camera_summary(cfg, loop, run.signals),
         calibrated_p_CA=p_CA_estimate is not None,
         p_CA_estimate_error_max_mm=float(1e3 * np.max(np.linalg.norm(p_CA - true_p_CA, axis=1))),
         goal_rcond=rcond, time_step_s=cfg.simulation.time_step, law=ctrl.law,
@@ -462,6 +479,20 @@ def simulate_closed_loop(cfg, *, p_CA_estimate=None, camera: str = "geometric", 
     if unstable and run.diverged is None and not result.summary["converged"]:
         result.summary.update(status="diverged", reason=f"{unstable}; did not converge")
     return result
+
+
+def camera_summary(cfg, loop: ClosedLoopDiagram, signals: dict) -> dict:
+    """summary.json's camera keys: count, names, kinds, rates, and per camera the legs it saw (mean, min over samples)."""
+    K = len(cfg.cameras)
+    if "legs_seen_per_camera" in signals:
+        seen = signals["legs_seen_per_camera"].reshape(-1, K, 6).sum(axis=2)
+    else:
+        seen = signals["leg_validity"].sum(axis=1)[:, None]
+    kinds = loop.structure[0]
+    return {"cameras": K, "camera_names": list(cfg.camera_names), "camera_kinds": list(kinds),
+            "camera_rates_hz": [c.rendered_rate_hz if kind == "rendered" else c.rate_hz for c, kind in zip(cfg.cameras, kinds)],
+            "legs_seen_per_camera": {name: {"mean": float(seen[:, k].mean()), "min": int(seen[:, k].min())}
+                                     for k, name in enumerate(cfg.camera_names)}}
 
 
 def tail_errors(times: np.ndarray, poses, goal: Pose, fraction: float = TAIL_FRACTION) -> dict:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from legvision.models.multi_camera import edges_in_reference, fresh_cameras, fuse_leg_directions
 from legvision.systems.leg_direction_estimator import valid_edge_pairs
@@ -24,7 +24,8 @@ class MultiCameraLegFusion(LeafSystem):
     `camera_age` (K, s, at the time of evaluation; inf before a first frame).
 
     Args:
-        R_C0C: (K, 3, 3) rotation of each camera in C0 (identity first): the true one or a calibration's.
+        R_C0C: (K, 3, 3) default rotation of each camera in C0 (identity first): the true one or a calibration's;
+            a numeric parameter of the context (`set_camera_rotations`).
         up_C0: the base's up axis in C0 (the sign of every u_i: A_i -> B_i goes upwards).
         max_age_s: (K,) the oldest frame each camera may contribute.
         edge_sigma_rad: (K,) each camera's edge noise (1 sigma), for the weights 1/sigma^2 when it gives no
@@ -36,8 +37,9 @@ class MultiCameraLegFusion(LeafSystem):
 
     def __init__(self, R_C0C, up_C0, max_age_s, edge_sigma_rad):
         super().__init__()
-        self._R = np.asarray(R_C0C, float).reshape(-1, 3, 3)
-        self.K = len(self._R)
+        R = np.asarray(R_C0C, float).reshape(-1, 3, 3)
+        self.K = len(R)
+        self._R_index = self.DeclareNumericParameter(BasicVector(R.ravel()))
         self._up = np.asarray(up_C0, float)
         self._max_age = np.asarray(max_age_s, float).reshape(self.K)
         self._sigma = np.maximum(np.asarray(edge_sigma_rad, float).reshape(self.K), MIN_EDGE_SIGMA_RAD)
@@ -47,13 +49,20 @@ class MultiCameraLegFusion(LeafSystem):
                                 (("leg_edges", 36), ("leg_visibility", 6), ("leg_edge_uncertainty", 12), ("sample_time", 1))})
         self._cache = self.DeclareCacheEntry(
             "fused_leg_directions", ValueProducer(allocate=lambda: AbstractValue.Make(()), calc=self._calc),
-            prerequisites_of_calc={self.all_input_ports_ticket(), self.time_ticket()})
+            prerequisites_of_calc={self.all_input_ports_ticket(), self.time_ticket(), self.all_parameters_ticket()})
         cached = {self._cache.ticket()}
         self.DeclareVectorOutputPort("leg_directions", 18, lambda c, o: o.SetFromVector(self._cache.Eval(c)[0].ravel()), cached)
         self.DeclareVectorOutputPort("leg_validity", 6, lambda c, o: o.SetFromVector(self._cache.Eval(c)[1].astype(float)), cached)
         self.DeclareVectorOutputPort("legs_seen_per_camera", 6 * self.K,
                                      lambda c, o: o.SetFromVector(self._cache.Eval(c)[2].astype(float).ravel()), cached)
         self.DeclareVectorOutputPort("camera_age", self.K, lambda c, o: o.SetFromVector(self._cache.Eval(c)[3]), cached)
+
+    def set_camera_rotations(self, context, R_C0C) -> None:
+        """This run's camera rotations in C0 (K, 3, 3), e.g. from a calibration file."""
+        context.get_mutable_numeric_parameter(self._R_index).SetFromVector(np.asarray(R_C0C, float).reshape(9 * self.K))
+
+    def camera_rotations(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._R_index).get_value().reshape(self.K, 3, 3)
 
     def _calc(self, context, value):
         edges = np.stack([p["leg_edges"].Eval(context).reshape(6, 2, 3) for p in self._ports])
@@ -64,5 +73,5 @@ class MultiCameraLegFusion(LeafSystem):
         fresh = fresh_cameras(times, now, self._max_age)
         seen = np.stack([valid_edge_pairs(edges[k, :, 0], edges[k, :, 1], visible[k]) for k in range(self.K)]) & fresh[:, None]
         sigma = np.where(sigma > 0, np.maximum(sigma, MIN_EDGE_SIGMA_RAD), self._sigma[:, None, None])
-        u, valid, _ = fuse_leg_directions(edges_in_reference(edges, self._R), seen, self._up, 1.0 / sigma**2)
+        u, valid, _ = fuse_leg_directions(edges_in_reference(edges, self.camera_rotations(context)), seen, self._up, 1.0 / sigma**2)
         value.set_value((u, valid, seen, now - times))
