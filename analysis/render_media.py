@@ -7,6 +7,7 @@ poses and leg edges: a few annotated PNG frames and a GIF of the servo seen by t
 """
 from __future__ import annotations
 
+import dataclasses
 import io
 from pathlib import Path
 
@@ -70,17 +71,24 @@ def write_gif(path: str | Path, frames: list[np.ndarray], fps: float, scale: flo
 
 
 def write_servo_media(cfg, result, out_dir: str | Path, n_frames: int = 4, gif_fps: float = 7.5,
-                      max_gif_frames: int = 80) -> list[Path]:
+                      max_gif_frames: int = 80, camera_index: int = 0) -> list[Path]:
     """Annotated frames and a GIF of a closed-loop run (result of diagrams.closed_loop.simulate_closed_loop).
 
     Frames are re-rendered from result.platform_poses; edges and visibility are the logged
-    `leg_edges`/`leg_visibility` signals (the tracker's output at the same sample).
+    `leg_edges`/`leg_visibility` signals (the tracker's output at the same sample). Several cameras:
+    camera k > 0 gets camera_frame_<name>_*.png and camera_servo_<name>.gif from its `leg_edges_k` signals
+    (its latest frame at each logged sample of camera 0's rate).
     """
 
     out_dir = Path(out_dir)
+    k_cam = int(camera_index)
+    suffix = "" if k_cam == 0 else f"_{k_cam}"
+    name = "" if k_cam == 0 else f"_{cfg.camera_names[k_cam]}"
+    if k_cam:
+        cfg = dataclasses.replace(cfg, camera=cfg.camera_models[k_cam])
     scene = PosedLegsScene(cfg)
-    edges = np.asarray(result.signals["leg_edges"]).reshape(-1, 6, 2, 3)
-    valid = np.asarray(result.signals["leg_visibility"]) > 0.5
+    edges = np.asarray(result.signals[f"leg_edges{suffix}"]).reshape(-1, 6, 2, 3)
+    valid = np.asarray(result.signals[f"leg_visibility{suffix}"]) > 0.5
     n = len(result.platform_poses)
     written = []
     stills = set(np.unique(np.linspace(0, n - 1, n_frames).round().astype(int)).tolist())
@@ -92,10 +100,10 @@ def write_servo_media(cfg, result, out_dir: str | Path, n_frames: int = 4, gif_f
         rgba = scene.render(result.platform_poses[k])
         img = annotate_frame(rgba, cfg, edges[k], valid[k], scene.observed_length, f"t = {result.times[k]:.2f} s")
         if k in stills:
-            written.append(write_png(out_dir / f"camera_frame_{k:04d}.png", img))
+            written.append(write_png(out_dir / f"camera_frame{name}_{k:04d}.png", img))
         if k % step == 0:
             gif.append(img)
-    written.append(write_gif(out_dir / "camera_servo.gif", gif, gif_fps))
+    written.append(write_gif(out_dir / f"camera_servo{name}.gif", gif, gif_fps))
     return written
 
 

@@ -222,18 +222,20 @@ def run(args) -> int:
                   file=sys.stderr, flush=True)
             time.sleep(3.0)
     result = simulate_closed_loop(
-        cfg, p_CA_estimate=p_CA, camera=args.camera, meshcat=meshcat, record_html=meshcat is not None,
+        cfg, p_CA_estimate=p_CA, camera=args.camera, R_C0C=R_C0C, meshcat=meshcat, record_html=meshcat is not None,
         progress=not args.quiet,
         realtime_rate=1.0 if args.meshcat else None,
     )
     summary = dict(result.summary, calibration_file=args.calibration)
     try:
         write_results(out, result, summary, cfg, write_html=not args.no_html)
-        if args.camera == "rendered" and not args.no_media:
+        rendered = [k for k, kind in enumerate(result.summary["camera_kinds"]) if kind == "rendered"]
+        if rendered and not args.no_media:
             from legvision.analysis.render_media import write_servo_media
 
-            print("simulate: rendering the annotated frames and camera_servo.gif", file=sys.stderr, flush=True)
-            write_servo_media(cfg, result, out)
+            print("simulate: rendering the annotated frames and camera_servo*.gif", file=sys.stderr, flush=True)
+            for k in rendered:
+                write_servo_media(cfg, result, out, camera_index=k)
     except OSError as exc:
         raise ConfigError(f"cannot write the results into {out}: {exc.strerror or exc}") from None
     if summary["status"] == "diverged":

@@ -1,0 +1,45 @@
+"""The closed loop with several cameras: fused observation, faults, hand-off (short runs; figures in docs/multi_camera.md)."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legvision.diagrams.closed_loop import simulate_closed_loop
+from legvision.models.config import load_config
+from legvision.systems.leg_servo_controller import STATUS_TOO_FEW_LEGS
+
+TWO = Path(__file__).resolve().parents[2] / "examples" / "configs" / "two_cameras.toml"
+
+
+@pytest.fixture(scope="module")
+def two():
+    return load_config(TWO, ["scenario.duration=0.6"])
+
+
+def test_noise_free_two_cameras_servo_exactly_as_one(two):
+    one = simulate_closed_loop(load_config(None, ["scenario.duration=0.6"]))
+    both = simulate_closed_loop(two)
+    np.testing.assert_allclose(both.signals["servo_error"], one.signals["servo_error"], atol=1e-10)
+    np.testing.assert_allclose(both.leg_lengths, one.leg_lengths, atol=1e-10)
+    s = both.summary
+    assert s["cameras"] == 2 and s["camera_names"] == ["front", "side"]
+    assert s["legs_seen_per_camera"] == {"front": {"mean": 6.0, "min": 6}, "side": {"mean": 6.0, "min": 6}}
+
+
+def test_a_frozen_camera_is_dropped_and_the_other_servos(two):
+    r = simulate_closed_loop(two.with_overrides(["camera.1.frozen_after_s=0.3", "noise.amplitude_deg=0.05"]))
+    seen = r.signals["legs_seen_per_camera"].reshape(-1, 2, 6).sum(axis=2)
+    age = r.signals["camera_age"]
+    # The last frame is the one of 0.28 s; older than 1.5 periods (30 ms) from 0.31 s on, i.e. from the 0.32 s sample.
+    late = r.times > 0.28 + 1.5 / 50
+    assert np.all(seen[~late & (r.times > 0), 1] == 6) and np.all(seen[late, 1] == 0)  # stale: never silently held
+    assert np.all(age[late, 1] > 1.5 / 50) and np.all(seen[:, 0] == 6)
+    assert r.summary["safe_stop_samples"] == 0 and r.E_sq[-1] < 0.5 * r.E_sq[0]  # exp(-2 lambda t) = 0.30 at 0.6 s, plus noise
+
+
+def test_every_camera_dark_stops_the_servo_with_a_clear_status(two):
+    r = simulate_closed_loop(two.with_overrides(["camera.0.dark_after_s=0.2", "camera.1.dark_after_s=0.2"]))
+    dark = r.times > 0.2 - 1e-9  # the frame of 0.2 s is the first dark one
+    code = r.signals["servo_status"][:, 0]
+    assert np.all(code[dark] == STATUS_TOO_FEW_LEGS) and np.all(code[~dark] == 0.0)
+    assert np.all(r.leg_velocity_command[dark] == 0.0) and r.summary["min_valid_legs"] == 0
