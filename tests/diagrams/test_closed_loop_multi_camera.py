@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from legvision.diagrams.closed_loop import simulate_closed_loop
-from legvision.models.config import load_config
+from legvision.models.config import load_config, merge_and_validate
 from legvision.systems.leg_servo_controller import STATUS_TOO_FEW_LEGS
 
 TWO = Path(__file__).resolve().parents[2] / "examples" / "configs" / "two_cameras.toml"
@@ -43,3 +43,16 @@ def test_every_camera_dark_stops_the_servo_with_a_clear_status(two):
     code = r.signals["servo_status"][:, 0]
     assert np.all(code[dark] == STATUS_TOO_FEW_LEGS) and np.all(code[~dark] == 0.0)
     assert np.all(r.leg_velocity_command[dark] == 0.0) and r.summary["min_valid_legs"] == 0
+
+
+def test_hand_off_a_leg_hidden_in_camera_0_stays_in_the_servo():
+    """model_occlusions on: camera 0 at the occluding view of test_closed_loop_occlusion.py loses leg 1 about 0.5 s
+    into the run; the default camera still sees it, so the fused leg stays valid and servoed."""
+    cfg = merge_and_validate({"camera": [{"model_occlusions": True, "position": [0.342, 0.940, 0.45]},
+                                         {"model_occlusions": True}], "scenario": {"duration": 1.5}})
+    r = simulate_closed_loop(cfg)
+    seen = r.signals["legs_seen_per_camera"].reshape(-1, 2, 6)
+    hidden0 = seen[:, 0, 1] == 0
+    assert hidden0.sum() > 20 and np.all(seen[:, 1] == 1)
+    assert np.all(r.signals["leg_validity"] == 1.0) and np.all(r.signals["servo_status"][:, 1] == 6)
+    assert np.all(r.signals["leg_visibility"][hidden0, 1] == 0.0)  # camera 0's own frame misses it
