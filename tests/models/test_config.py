@@ -133,9 +133,9 @@ def test_a_single_camera_table_is_a_list_of_one_and_camera_tables_a_list():
     two = load_config(EXAMPLES / "two_cameras.toml")
     assert two.camera_names == ("front", "side") and two.camera is two.camera_models[0]
     np.testing.assert_allclose(two.camera.X_WC.R, load_config().camera.X_WC.R)  # the first is today's default
-    # ~90 deg apart around the robot: the optical axes' horizontal parts are orthogonal.
-    z0, z1 = (m.X_WC.R[:2, 2] for m in two.camera_models)
-    assert abs(z0 @ z1) < 1e-12
+    # 120 deg apart around the robot: the angle between the optical axes' horizontal parts.
+    z0, z1 = (m.X_WC.R[:2, 2] / np.linalg.norm(m.X_WC.R[:2, 2]) for m in two.camera_models)
+    assert np.degrees(np.arccos(z0 @ z1)) == pytest.approx(120.0)
     # --set camera.KEY changes camera 0, camera.K.KEY camera K; the template prints [[camera]] and reads back.
     moved = two.with_overrides(["camera.1.fx=800", "camera.rate_hz=25"])
     assert moved.cameras[1].fx == 800.0 and moved.cameras[0].rate_hz == 25.0 and moved.cameras[1].rate_hz == 50.0
