@@ -19,7 +19,7 @@ import numpy as np
 from legvision.diagrams.rendered_camera import add_rendered_leg_camera
 from legvision.models.calibration_problem import noise_sigma
 from legvision.models.errors import ConfigError
-from legvision.systems.frame_grabber import FrameGrabber
+from legvision.systems.frame_grabber import GRAB_DELAY_S, FrameGrabber
 from legvision.systems.leg_camera import LegCamera
 from legvision.systems.leg_direction_estimator import LegDirectionEstimator
 from legvision.systems.multi_camera_fusion import MultiCameraLegFusion
@@ -31,6 +31,10 @@ GEOMETRIC_SAMPLE_DELAY_S = 1e-5
 RENDERED_SIGMA_RAD = noise_sigma(np.deg2rad(0.03))
 # Default age limit of a camera's frame, in periods of that camera.
 MAX_AGE_PERIODS = 1.5
+# Camera k samples (and its frame is grabbed) k times this later than camera 0: Drake may skip one of two periodic
+# events of different rates that meet at one instant up to rounding (measured: a 25 Hz camera beside a 50 Hz one
+# lost its frame of 0.32 s when both were sampled 1e-5 s after the tick).
+STAGGER_S = 1e-6
 
 
 def camera_kinds(cfg, camera: str | None = None) -> list[str]:
@@ -98,14 +102,14 @@ def add_leg_cameras(builder, hexapod, cfg, camera: str | None = None, start_pose
         if kind == "geometric":
             cam = builder.AddNamedSystem(f"leg_camera{suffix}", LegCamera(
                 g, model, cfg.noise_deg, rate, camera_seed(cfg.seed, k), hexapod.platform_body_index,
-                phase_s=GEOMETRIC_SAMPLE_DELAY_S + c.phase_s))
+                phase_s=GEOMETRIC_SAMPLE_DELAY_S + k * STAGGER_S + c.phase_s))
             builder.Connect(hexapod.body_poses_output, cam.GetInputPort("body_poses"))
             geometric.append(cam)
             rendered.append(None)
             ports = {name: cam.GetOutputPort(name) for name in ("leg_edges", "leg_visibility", "leg_edges_pixels")}
         else:
             r = add_rendered_leg_camera(builder, hexapod, cfg, rate_hz=rate, start_pose=start_pose, camera=model,
-                                        name_suffix=suffix, phase_s=c.phase_s)
+                                        name_suffix=suffix, phase_s=k * STAGGER_S + c.phase_s)
             geometric.append(None)
             rendered.append(r)
             ports = {"leg_edges": r.leg_edges_output, "leg_visibility": r.leg_visibility_output,
@@ -128,7 +132,8 @@ def add_leg_cameras(builder, hexapod, cfg, camera: str | None = None, start_pose
         R, cfg.camera.X_CW.rotate(np.array([0.0, 0.0, 1.0])), max_age, sigma))
     grabbers = []
     for k, (c, ports, rate) in enumerate(zip(cfg.cameras, outputs, rates)):
-        grabber = builder.AddNamedSystem(f"frame_grabber_{k}", FrameGrabber(rate, c.phase_s, c.dark_after_s, c.frozen_after_s))
+        grabber = builder.AddNamedSystem(f"frame_grabber_{k}", FrameGrabber(
+            rate, c.phase_s, c.dark_after_s, c.frozen_after_s, delay_s=GRAB_DELAY_S + k * STAGGER_S))
         for name, port in ports.items():
             if name != "leg_edges_pixels":
                 builder.Connect(port, grabber.GetInputPort(name))

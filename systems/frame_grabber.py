@@ -27,17 +27,19 @@ class FrameGrabber(LeafSystem):
     Args:
         rate_hz, phase_s: the camera's sampling (frames at k / rate_hz + phase_s; the first at initialization).
         dark_after_s, frozen_after_s: fault injection (None: healthy).
+        delay_s: how long after the camera's sample the frame is grabbed (give each camera its own: periodic
+            events of two rates that fall on the same instant up to rounding can make Drake skip one).
     """
 
     def __init__(self, rate_hz: float, phase_s: float = 0.0, dark_after_s: float | None = None,
-                 frozen_after_s: float | None = None):
+                 frozen_after_s: float | None = None, delay_s: float = GRAB_DELAY_S):
         super().__init__()
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigError(f"camera rate must be positive, got {rate_hz} Hz")
         self.period = 1.0 / float(rate_hz)
         if not 0.0 <= phase_s < self.period:
             raise ConfigError(f"camera phase must lie in [0, {self.period}) s, got {phase_s}")
-        self._phase = float(phase_s)
+        self._phase, self._delay = float(phase_s), float(delay_s)
         self._dark = np.inf if dark_after_s is None else float(dark_after_s)
         self._frozen = np.inf if frozen_after_s is None else float(frozen_after_s)
         self._edges_port = self.DeclareVectorInputPort("leg_edges", 36)
@@ -51,13 +53,13 @@ class FrameGrabber(LeafSystem):
                             ("leg_edge_uncertainty", self._uncertainty), ("sample_time", self._time)):
             self.DeclareStateOutputPort(name, index)
         self.DeclareInitializationDiscreteUpdateEvent(self._grab)
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period + self._phase + GRAB_DELAY_S, self._grab)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period + self._phase + self._delay, self._grab)
 
     def _grab(self, context, discrete_state):
         t = context.get_time()
         if t >= self._frozen:
             return  # nothing arrives: the held frame ages
-        sampled = t - GRAB_DELAY_S if t > 0 else 0.0
+        sampled = t - self._delay if t > 0 else 0.0
         visibility = self._visibility_port.Eval(context)
         if t >= self._dark:
             visibility = np.zeros(6)

@@ -56,3 +56,11 @@ def test_hand_off_a_leg_hidden_in_camera_0_stays_in_the_servo():
     assert hidden0.sum() > 20 and np.all(seen[:, 1] == 1)
     assert np.all(r.signals["leg_validity"] == 1.0) and np.all(r.signals["servo_status"][:, 1] == 6)
     assert np.all(r.signals["leg_visibility"][hidden0, 1] == 0.0)  # camera 0's own frame misses it
+
+
+def test_cameras_at_different_rates_deliver_every_frame(two):
+    """A 25 Hz camera beside the 50 Hz one: its frame is never older than one of its periods at a controller tick."""
+    r = simulate_closed_loop(two.with_overrides(["camera.1.rate_hz=25"]))
+    age = r.signals["camera_age"][1:]
+    assert np.all(age[:, 0] < 1.0 / 50) and np.all(age[:, 1] < 1.0 / 25) and age[:, 1].max() > 1.0 / 50
+    assert np.all(r.signals["legs_seen_per_camera"] == 1.0)
