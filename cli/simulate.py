@@ -9,8 +9,9 @@ DESCRIPTION = (
     "with all legs at minimum length and servo to the goal (default: 10 cm up the platform z axis and "
     "15 deg about its x axis). Writes into --out: summary.json, signals.npz (every logged signal), "
     "leg_errors.png (Fig. 7), joint_velocities.png (Fig. 8), trajectories.png (Fig. 9) and "
-    "meshcat_recording.html (a standalone Meshcat replay); with --camera rendered also camera_frame_*.png "
-    "(the tracked edges drawn over the camera image) and camera_servo.gif (the servo seen by the camera). Exit 2 with one line for a goal outside "
+    "meshcat_recording.html (a standalone Meshcat replay); with rendered cameras also camera_frame_*.png "
+    "(the tracked edges drawn over the camera image) and camera_servo.gif (the servo seen by the camera), per rendered camera. "
+    "Several cameras: [[camera]] tables in --config (docs/multi_camera.md). Exit 2 with one line for a goal outside "
     "the workspace, a singular goal, fewer than three legs or bad input."
 )
 
@@ -31,7 +32,7 @@ def add_arguments(p):
     p.add_argument("--camera", choices=("geometric", "rendered"), default=None,
                    help="make every configured camera geometric (exact edges + noise model) or rendered (VTK images + "
                         "edge tracker, slow); default: each camera's camera.kind (geometric)")
-    p.add_argument("--camera-rate", type=float, metavar="HZ", help="camera (and controller) rate (default: config camera.rate_hz = 50, or rendered_rate_hz = 15 with --camera rendered)")
+    p.add_argument("--camera-rate", type=float, metavar="HZ", help="camera 0's (and the controller's) rate (default: config camera.rate_hz = 50, or rendered_rate_hz = 15 for a rendered camera)")
     p.add_argument("--goal-translation", metavar="X,Y,Z", help="goal offset in the start platform frame, m (default: config, 0,0,0.1)")
     p.add_argument("--goal-rotation-deg", metavar="R,P,Y", help="goal roll, pitch, yaw relative to the start, deg (default: config, 15,0,0; negative values as -15,0,0)")
     p.add_argument("--compare", metavar="SECTION.KEY=V1,V2", help="run once per value (e.g. controller.law=classic,qp or "
@@ -48,9 +49,10 @@ def add_arguments(p):
     p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
 
-def shorthand_overrides(args) -> list[tuple[str, str, object]]:
-    """The command's own flags as configuration overrides (they win over --config and --set)."""
-    rate_key = "rendered_rate_hz" if args.camera == "rendered" else "rate_hz"  # of camera 0
+def shorthand_overrides(args, kind: str = "geometric") -> list[tuple[str, str, object]]:
+    """The command's own flags as configuration overrides (they win over --config and --set); `kind`: camera 0's,
+    whose rate --camera-rate sets."""
+    rate_key = "rendered_rate_hz" if kind == "rendered" else "rate_hz"
     flags = [("noise", "amplitude_deg", args.noise_deg), ("scenario", "duration", args.duration),
              ("controller", "gain", args.gain), ("noise", "seed", args.seed), ("camera", rate_key, args.camera_rate),
              ("controller", "adaptive", True if args.adaptive else None),
@@ -193,7 +195,8 @@ def run(args) -> int:
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text
 
-    cfg = load_config(args.config, [*args.set, *shorthand_overrides(args)])
+    cfg = load_config(args.config, args.set)
+    cfg = cfg.with_overrides(shorthand_overrides(args, args.camera or cfg.camera_settings.kind))
     p_CA, R_C0C = None, None
     if args.calibration:
         calibration = load_calibration(args.calibration, cfg)
