@@ -41,10 +41,14 @@ def describe(cfg) -> str:
         f"  stroke [{g.stroke_min}, {g.stroke_max}] m, leg cylinder radius {g.leg_radius} m, platform mass {r.platform_mass} kg",
         f"  home pose (all legs {g.stroke_min} m): platform {home.p[2]:.4f} m above the base; "
         f"cond(D_inv about the platform centre, m & rad) = {np.linalg.cond(D):.2f}",
-        f"camera: {cam.width}x{cam.height} px, fx {cam.fx}, fy {cam.fy}, principal point ({cam.cx}, {cam.cy})",
+        f"camera{' 0 (' + cfg.camera_names[0] + ', the reference C0)' if len(cfg.cameras) > 1 else ''}: {cam.width}x{cam.height} px, fx {cam.fx}, fy {cam.fy}, principal point ({cam.cx}, {cam.cy})",
         f"  optical centre {list(c.position)} m looking at {list(c.target)} m (base frame); rate {c.rate_hz} Hz "
         f"(rendered {c.rendered_rate_hz} Hz); legs visible at home: {int(seen.sum())}/6",
         f"  self-occlusion model: {'on' if cam.model_occlusions else 'off'} (legs need {cam.min_visible_fraction:g} of each edge visible)",
+        *[f"camera {k} ({name}, {c_k.kind}): {m.width}x{m.height} px, fx {m.fx}; optical centre {list(c_k.position)} m; "
+          f"{c_k.rate_hz} Hz (rendered {c_k.rendered_rate_hz} Hz), phase {c_k.phase_s} s; legs visible at home: "
+          f"{int(observe_legs(g, m, home).visible.sum())}/6"
+          for k, (name, c_k, m) in enumerate(zip(cfg.camera_names, cfg.cameras, cfg.camera_models)) if k > 0],
         f"noise: edge unit vectors rotated by a random angle uniform in [0, {n.amplitude_deg}] deg about a uniform axis; seed {n.seed}",
         f"controller: lambda {k.gain}" + (f" adaptive ({k.gain_zero} -> {k.gain_inf}, slope {k.slope_zero})" if k.adaptive else " constant")
         + f"; legs {list(k.legs)}; joint sensors {'used' if k.use_joint_sensors else 'not used (q_med)'}",
