@@ -240,9 +240,11 @@ def run_several_cameras(args, cfg, seed: int) -> int:
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text, write_json_atomic
 
-    if args.camera == "rendered" or args.path != "kinematic" or args.dask_scheduler:
-        raise ConfigError("several cameras are calibrated with the geometric camera on the kinematic path, in-process "
-                          "(--camera rendered, --path diagram and --dask-scheduler are for one camera)")
+    if args.camera == "rendered" or args.path != "kinematic" or args.dask_scheduler or args.design \
+            or args.design_curve or args.configurations is not None:
+        raise ConfigError("several cameras are calibrated with the geometric camera on the kinematic path, in-process, "
+                          "from all 64 configurations (--camera rendered, --path diagram, --dask-scheduler and --design "
+                          "are for one camera)")
     noise_deg = cfg.noise_deg if args.noise_deg is None else args.noise_deg
     reps = 1 if args.reps is None else args.reps
     if not (noise_deg >= 0 and noise_deg != float("inf")) or reps < 1:
@@ -264,7 +266,7 @@ def run_several_cameras(args, cfg, seed: int) -> int:
                      p_CA_std=np.sqrt(np.diagonal(first.p_C0A_cov, axis1=1, axis2=2)),
                      extra={"repetition": 0, "variance_factor": first.variance_factor,
                             "camera_pose_std": [np.sqrt(np.diag(c)) for c in first.pose_cov]},
-                     cameras=list(zip(cfg.camera_names, first.X_C0C)))
+                     cfg=cfg, cameras=list(zip(cfg.camera_names, first.X_C0C)))
     if args.json:
         print(to_json_text(summary), end="")
         return 0
