@@ -16,7 +16,7 @@ import numpy as np
 
 from legvision.diagrams.closed_loop import TAIL_FRACTION, run_and_log, scenario_poses, tail_errors
 from legvision.diagrams.compare_loop import (
-    CONTROLLERS,
+    DEFAULT_CONTROLLERS,
     ControllerModel,
     build_compared_loop,
     check_compared_scenario,
@@ -40,7 +40,7 @@ CONVERGED_MM = 1.0
 CONVERGED_DEG = 0.1
 # Which parts of its model each controller holds (and that the model-error sweep moves).
 MODEL_PARTS = {"leg_servo": ("p_CA",), "joint_space": ("p_CA", "p_EB"), "pbvs": ("p_ET", "p_CA", "p_EB"),
-               "eye_in_hand": ("p_EB",)}
+               "eye_in_hand": ("p_EB",), "ibvs": ("p_ET", "p_CA", "p_EB")}
 FULL_SWEEP = {"noise_deg": (0.02, 0.05, 0.1), "model_error_mm": (1.0, 2.0, 5.0)}
 QUICK_SWEEP = {"noise_deg": (0.05,), "model_error_mm": (2.0,)}
 
@@ -63,9 +63,9 @@ def error_settings(noise_deg, model_error_mm) -> list[ErrorSetting]:
 
 
 def parse_controllers(text: str | None) -> list[str]:
-    """'leg_servo,pbvs' -> ['leg_servo', 'pbvs'] (default: all four); ConfigError naming an unknown one."""
+    """'leg_servo,pbvs' -> ['leg_servo', 'pbvs'] (default: the four of DEFAULT_CONTROLLERS); ConfigError naming an unknown one."""
     if text is None:
-        return list(CONTROLLERS)
+        return list(DEFAULT_CONTROLLERS)
     names = [t.strip() for t in text.split(",") if t.strip()]
     if not names:
         raise ConfigError("--controllers: expected a comma-separated list such as leg_servo,pbvs")

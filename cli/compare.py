@@ -7,7 +7,8 @@ HELP = "compare the leg servo with joint-space control from vision, PBVS and a c
 DESCRIPTION = (
     "Run leg_servo, joint_space (pose from the legs and encoders, inverse kinematics, joint servo), pbvs (PnP "
     "of a target on the platform, pose-based servo through the inverse Jacobian at the estimated pose) and "
-    "eye_in_hand (the leg servo with a camera on the platform, eq. 6-9) from the same start to the same goal, "
+    "eye_in_hand (the leg servo with a camera on the platform, eq. 6-9) from the same start to the same goal "
+    "(and on request ibvs, the image-based variant on the target's points), "
     "with the same noise and seed, under sweeps of image noise and of model error. Writes compare.json, "
     "compare.md (the table) and two figures into --out. Exit 2 with one line for an unknown controller, a "
     "target the camera cannot see, fewer than four target points or bad input."
@@ -16,7 +17,7 @@ DESCRIPTION = (
 
 def add_arguments(p):
     p.add_argument("--out", metavar="DIR", default="results/compare", help="output folder (default: %(default)s)")
-    p.add_argument("--controllers", metavar="A,B", help="comma-separated, from leg_servo, joint_space, pbvs, eye_in_hand (default: all)")
+    p.add_argument("--controllers", metavar="A,B", help="comma-separated, from leg_servo, joint_space, pbvs, eye_in_hand, ibvs (default: the first four)")
     p.add_argument("--noise-deg", metavar="X,Y", help="image-noise levels of the sweep, deg (default 0.02,0.05,0.1; --quick 0.05)")
     p.add_argument("--model-error-mm", metavar="X,Y", help="model-error sizes of the sweep, mm (default 1,2,5; --quick 2)")
     p.add_argument("--duration", type=float, metavar="S", help="simulated time of each run (default: config scenario.duration; --quick 2)")

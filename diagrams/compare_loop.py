@@ -3,6 +3,7 @@
     leg_servo    LegCamera -> LegDirectionEstimator -> LegServoController            (diagrams.closed_loop)
     joint_space  LegCamera -> LegDirectionEstimator -> JointSpaceController (+ encoders)
     pbvs         TargetCamera -> PbvsController (PnP, eq. 5 at the estimated pose)
+    ibvs         TargetCamera -> IbvsController (image points, depths and eq. 5 from PnP)
     eye_in_hand  PlatformLegCamera -> LegDirectionEstimator -> EyeInHandController (+ encoders)
 
 Every controller is given its goal the same way, "teaching by showing": what its own sensor reads
@@ -30,11 +31,12 @@ from legvision.systems.eye_in_hand_controller import EyeInHandController
 from legvision.systems.joint_space_controller import JointSpaceController
 from legvision.systems.leg_camera import LegCamera
 from legvision.systems.leg_direction_estimator import LegDirectionEstimator
-from legvision.systems.pbvs_controller import PbvsController
+from legvision.systems.pbvs_controller import IbvsController, PbvsController
 from legvision.systems.platform_leg_camera import PlatformLegCamera
 from legvision.systems.target_camera import TargetCamera
 
-CONTROLLERS = ("leg_servo", "joint_space", "pbvs", "eye_in_hand")
+CONTROLLERS = ("leg_servo", "joint_space", "pbvs", "eye_in_hand", "ibvs")
+DEFAULT_CONTROLLERS = CONTROLLERS[:4]  # ibvs on request
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,7 @@ def check_compared_scenario(cfg, name: str, start: Pose, goal: Pose, model: Cont
         q, _ = inverse_kinematics(cfg.geometry, pose)
         if not within_stroke(cfg.geometry, q):
             raise KinematicsError(f"{where} pose is outside the workspace (leg lengths {np.round(q, 4).tolist()} m)")
-        if name == "pbvs":
+        if name in ("pbvs", "ibvs"):
             check_target_visible(cfg.camera, pose, target_points(cfg.target.points), where)
         else:
             seen = int(observe_legs(cfg.geometry, platform_camera(cfg, pose)[1], pose, model_occlusions=False).visible.sum())
@@ -120,15 +122,19 @@ def build_compared_loop(cfg, name: str, goal: Pose, start: Pose, model: Controll
             logged[port] = estimator.GetOutputPort(port)
         builder.Connect(hexapod.leg_lengths_output, controller.GetInputPort("leg_lengths"))
         extra = ("estimated_pose",)
-    elif name == "pbvs":
+    elif name in ("pbvs", "ibvs"):
         p_ET_true = target_points(cfg.target.points)
         cam = builder.AddNamedSystem("target_camera", TargetCamera(cfg.camera, p_ET_true, cfg.noise_deg, rate, cfg.seed,
                                                                    hexapod.platform_body_index))
         builder.Connect(hexapod.body_poses_output, cam.GetInputPort("body_poses"))
         pixels_goal, _ = observe_target(cfg.camera, goal, p_ET_true)
         X_CE_goal = target_pose(pixels_goal, model.p_ET, cfg.camera)
-        controller = builder.AddNamedSystem("pbvs_controller", PbvsController(
-            cfg.camera, model.p_ET, model.p_CA, model.p_EB, X_CE_goal, gain, rate, latency))
+        if name == "pbvs":
+            controller = PbvsController(cfg.camera, model.p_ET, model.p_CA, model.p_EB, X_CE_goal, gain, rate, latency)
+        else:
+            controller = IbvsController(cfg.camera, model.p_ET, model.p_CA, model.p_EB, X_CE_goal, pixels_goal, gain,
+                                        rate, latency)
+        controller = builder.AddNamedSystem(f"{name}_controller", controller)
         for port in ("target_pixels", "target_visibility"):
             builder.Connect(cam.GetOutputPort(port), controller.GetInputPort(port))
             logged[port] = cam.GetOutputPort(port)

@@ -13,7 +13,7 @@ from legvision.analysis.compare import (
     run_statistics,
 )
 from legvision.diagrams.closed_loop import scenario_poses
-from legvision.diagrams.compare_loop import CONTROLLERS, true_model
+from legvision.diagrams.compare_loop import CONTROLLERS, DEFAULT_CONTROLLERS, true_model
 from legvision.models.errors import ConfigError
 from legvision.models.hexapod import inverse_jacobian_about, inverse_kinematics
 from legvision.models.pose import Pose, pose_between
@@ -35,10 +35,10 @@ def test_settings_and_controller_lists():
     assert error_settings([0.05], [2.0]) == [ErrorSetting(0, 0), ErrorSetting(0.05, 0), ErrorSetting(0, 2.0)]
     with pytest.raises(ConfigError, match="--noise-deg"):
         error_settings([-1.0], [])
-    assert parse_controllers(None) == list(CONTROLLERS)
+    assert parse_controllers(None) == list(DEFAULT_CONTROLLERS)
     assert parse_controllers("pbvs,leg_servo,pbvs") == ["pbvs", "leg_servo"]
-    with pytest.raises(ConfigError, match="unknown controller 'ibvs'"):
-        parse_controllers("leg_servo,ibvs")
+    with pytest.raises(ConfigError, match="unknown controller 'bogus'"):
+        parse_controllers("leg_servo,bogus")
 
 
 def test_statistics_of_a_known_decay():

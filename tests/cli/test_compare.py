@@ -18,7 +18,7 @@ def test_json_rows_one_per_controller_and_setting(tmp_path, capsys):
 
 
 def test_unknown_controller(tmp_path, capsys):
-    assert_one_line_error("compare", ["--controllers", "leg_servo,ibvs"], "unknown controller 'ibvs'", tmp_path, capsys)
+    assert_one_line_error("compare", ["--controllers", "leg_servo,bogus"], "unknown controller 'bogus'", tmp_path, capsys)
 
 
 def test_target_the_camera_cannot_see(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""The four compared controllers on the multibody plant: short (3.5 s, lambda = 3) runs of the default scenario."""
+"""The compared controllers (the four and ibvs) on the multibody plant: short (3.5 s, lambda = 3) runs of the default scenario."""
 import pytest
 
 from legvision.analysis.compare import ErrorSetting, run_controller
@@ -32,8 +32,8 @@ def test_a_model_error_moves_joint_space_control_off_the_goal_not_the_leg_servo(
 
 def test_unknown_controller_and_invisible_target_are_refused(cfg):
     start, goal = scenario_poses(cfg)
-    with pytest.raises(ConfigError, match="unknown controller 'ibvs'"):
-        build_compared_loop(cfg, "ibvs", goal, start, true_model(cfg))
+    with pytest.raises(ConfigError, match="unknown controller 'bogus'"):
+        build_compared_loop(cfg, "bogus", goal, start, true_model(cfg))
     far = cfg.with_overrides([("target", "points", (5.0, 0, 0, 5.0, 0.1, 0, 5.0, 0, 0.1, 5.0, 0.1, 0.1))])
     with pytest.raises(VisibilityError, match="cannot see target points"):
         check_compared_scenario(far, "pbvs", start, goal, true_model(far))
