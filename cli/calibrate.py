@@ -59,6 +59,10 @@ def add_arguments(p):
     p.add_argument("--design-curve", action="store_true",
                    help="instead of a campaign: every criterion at 8, 16, ..., 64 configurations (linear method, "
                         "--reps repetitions, default 100); writes DIR/design_curve.json and DIR/design_curve.png")
+    p.add_argument("--input", metavar="BAG|DIR", help="calibrate from a recording (ROS 2 bag .mcap/.db3 or a recording "
+                   "folder, docs/recordings.md) of a set of configurations instead of a simulation")
+    p.add_argument("--record", metavar="FILE.mcap|FILE.db3|DIR", help="with --camera rendered: also write the images and "
+                   "encoder lengths as a recording (recording.distortion, recording.jpeg_quality), ground truth beside it")
 
 
 def run(args) -> int:
@@ -75,6 +79,12 @@ def run(args) -> int:
         raise ConfigError(f"--seed must be a non-negative integer, got {seed}")
     if not (args.dask_timeout > 0 and args.dask_timeout != float("inf")):
         raise ConfigError(f"--dask-timeout must be a positive number of seconds, got {args.dask_timeout}")
+    if args.input:
+        from legvision.cli.recorded import calibrate_input
+
+        return calibrate_input(args, cfg)
+    if args.record and args.camera != "rendered":
+        raise ConfigError("--record writes the rendered images: use it with --camera rendered")
     if len(cfg.cameras) > 1:
         return run_several_cameras(args, cfg, seed)
     if args.camera == "rendered":
@@ -211,11 +221,19 @@ def run_rendered(args, cfg, seed: int) -> int:
         prepare_campaign_dir(out, manifest, 0)  # refuses a folder holding another campaign (writes nothing)
     scene = PosedLegsScene(cfg)
     recorder = TrackedFramesRecorder(cfg, out, problem.n, scene.observed_length, problem.labels)
+    if args.record:
+        from legvision.analysis.recordings import CalibrationRecorder
+        from legvision.cli.recorded import check_record_path
+
+        check_record_path(args.record)
+        recorder = CalibrationRecorder(cfg, args.record, problem, then=recorder)
     progress = None if args.quiet else stderr_progress("calibrate rendered: configuration", 8)
     summary, rep = calibrate_from_images(cfg, problem, args.method, noise_deg, seed, geometric_reps,
                                          progress=progress, on_frame=recorder, scene=scene)
     prepare_campaign_dir(out, manifest, 0)  # only now: a failed run leaves no folder behind
     recorder.finish()
+    if args.record:
+        recorder.then.finish()
     write_json_atomic(rep_path(out, 0), rep)
     write_json_atomic(out / "summary.json", summary)
     save_calibration(out / "calibration.json", rep["p_CA"], args.method, noise_deg, seed, problem.n,

@@ -1,6 +1,7 @@
 """The configuration: a typed schema of frozen dataclasses, read from TOML.
 
-`Settings` holds one dataclass per TOML table (robot, camera, noise, controller, scenario, simulation);
+`Settings` holds one dataclass per TOML table (robot, camera, noise, controller, scenario, simulation,
+recording);
 each field carries its default, its unit and help (printed as the comment of `legvision info
 --print-config`) and its range. `load_config(path, overrides)` reads a user file over the defaults,
 applies `section.key=value` overrides (the CLI's `--set`), refuses unknown keys, wrong types and
@@ -182,6 +183,25 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True)
+class RecordingConfig:
+    """Recordings of a real or simulated robot (docs/recordings.md): ROS 2 topic and joint names, the pairing of
+    images with encoder readings, and what `--record` applies to the simulated images."""
+
+    image_topic: str = _field("/camera/image_raw", "sensor_msgs/Image (or CompressedImage) topic")
+    camera_info_topic: str = _field("/camera/camera_info", "sensor_msgs/CameraInfo topic (intrinsics, plumb-bob distortion)")
+    joint_states_topic: str = _field("/joint_states", "sensor_msgs/JointState topic (positions: leg lengths, m)")
+    joint_names: tuple[str, ...] = _field(("leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6"),
+                                          "joint names of legs 0..5 in the JointState messages (and the folder's CSV columns)",
+                                          length=6)
+    match_tolerance_s: float = _field(0.005, "an image and an encoder reading pair when their stamps differ by at most this, s",
+                                      positive=True)
+    distortion: tuple[float, float, float, float, float] = _field(
+        (0.0, 0.0, 0.0, 0.0, 0.0), "--record: plumb-bob k1, k2, p1, p2, k3 applied to the simulated images", length=5)
+    jpeg_quality: int = _field(0, "--record: 0 = lossless PNG / raw images; 1..100 = JPEG of this quality", minimum=0,
+                               maximum=100)
+
+
+@dataclass(frozen=True)
 class Settings:
     """The whole configuration file, one field per TOML table."""
 
@@ -194,6 +214,7 @@ class Settings:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     target: TargetConfig = field(default_factory=TargetConfig)
     platform_camera: PlatformCameraConfig = field(default_factory=PlatformCameraConfig)
+    recording: RecordingConfig = field(default_factory=RecordingConfig)
 
 
 # --- reading values against the schema -------------------------------------------------------------------
@@ -231,7 +252,7 @@ def _check_value(key: str, value: Any, annotation: Any, meta: dict) -> Any:
         variable = len(args) == 2 and args[1] is Ellipsis
         n = meta.get("length") or (None if variable else len(args))
         item = args[0]
-        what = "integers" if item is int else "numbers"
+        what = {int: "integers", str: "strings"}.get(item, "numbers")
         if not isinstance(value, (list, tuple)) or (n is not None and len(value) != n):
             raise ConfigError(f"{key}: expected a list of {n if n is not None else ''}{' ' if n else ''}{what}, got {value!r}")
         return tuple(_check_value(key, v, item, {}) for v in value)
@@ -393,6 +414,10 @@ class Config:
     @property
     def platform_camera(self) -> PlatformCameraConfig:
         return self.settings.platform_camera
+
+    @property
+    def recording(self) -> RecordingConfig:
+        return self.settings.recording
 
     @property
     def noise_deg(self) -> float:

@@ -36,3 +36,7 @@ class BackendLostError(LegvisionError):
     """The Dask scheduler went away in the middle of a campaign (what was written is kept: rerun to resume)."""
 
     exit_code = EXIT_BACKEND_LOST
+
+
+class RecordingError(LegvisionError):
+    """A recording (ROS 2 bag or image folder) is missing data or holds data that cannot be used."""

@@ -36,10 +36,11 @@ def bilinear(gray: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def subpixel_along_normal(gray: np.ndarray, pts: np.ndarray, n: np.ndarray, half: int = 3) -> np.ndarray:
-    """Move each point to the gradient peak of the intensity profile along n (parabola fit)."""
+    """Move each point to the gradient peak of the intensity profile along n (2,) or its own n (m, 2) (parabola fit)."""
     s = np.arange(-half, half + 1, dtype=float)
-    xs = pts[:, 0:1] + s[None] * n[0]
-    ys = pts[:, 1:2] + s[None] * n[1]
+    n = np.broadcast_to(n, pts.shape)
+    xs = pts[:, 0:1] + s[None] * n[:, 0:1]
+    ys = pts[:, 1:2] + s[None] * n[:, 1:2]
     prof = bilinear(gray, xs, ys)
     grad = np.abs(np.diff(prof, axis=1))  # between samples k and k+1, at s_k + 0.5
     k = np.argmax(grad, axis=1)
@@ -49,7 +50,7 @@ def subpixel_along_normal(gray: np.ndarray, pts: np.ndarray, n: np.ndarray, half
     den = gm - 2 * g0 + gp
     off = np.where(np.abs(den) > 1e-9, 0.5 * (gm - gp) / np.where(np.abs(den) > 1e-9, den, 1.0), 0.0)
     shift = s[k] + 0.5 + np.clip(off, -0.5, 0.5)
-    return pts + shift[:, None] * n[None]
+    return pts + shift[:, None] * n
 
 
 def robust_line_fit(pts: np.ndarray, l0: np.ndarray, inlier_px: float, iterations: int = 4):

@@ -40,6 +40,7 @@ from legvision.models.image_line_fit import (
     segment_on_line,
     subpixel_along_normal,
 )
+from legvision.models.lens import Lens
 from legvision.models.lines import axis_from_edges, cylinder_edges, plucker_from_point_direction
 from legvision.models.pose import Pose
 
@@ -107,7 +108,10 @@ class TrackResult:
 class LegEdgeTracking:
     """The tracking algorithm on numpy images (no Drake): `start(X_WE)`, then `track(memory, rgb)` per frame."""
 
-    def __init__(self, geometry: HexapodGeometry, camera: CameraModel, settings: TrackerSettings):
+    def __init__(self, geometry: HexapodGeometry, camera: CameraModel, settings: TrackerSettings, lens: Lens | None = None):
+        """lens: the distortion of a real camera (models.lens): images are then distorted, the edge points are
+        undistorted one by one (never the whole image) and every line stays in ideal (pinhole) pixels of camera."""
+        self.lens = lens
         self.geometry = geometry
         self.camera = camera
         self.settings = settings
@@ -144,6 +148,8 @@ class LegEdgeTracking:
             pts.append(cam.project(np.vstack([self.p_CA[i], self.p_CA[i] + s.observed_length * cone])))
         pts = np.concatenate(pts)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if self.lens is not None:
+            pts = self.lens.distort(pts)
         lo = np.maximum(np.floor(pts.min(0) - widen), 0).astype(int)
         hi = np.minimum(np.ceil(pts.max(0) + widen), [cam.width - 1, cam.height - 1]).astype(int)
         if np.any(hi - lo < 8):
@@ -267,7 +273,8 @@ class LegEdgeTracking:
             foot = axis - (np.sum(axis * l[:, :2], -1) + l[:, 2])[..., None] * l[:, :2]
             values = []
             for offset in (2.0, -2.0):
-                q = foot + offset * l[:, :2] - origin
+                q = foot + offset * l[:, :2]
+                q = (q if self.lens is None else self.lens.distort(q)) - origin
                 inside = (q[..., 0] >= 0) & (q[..., 0] <= width - 1) & (q[..., 1] >= 0) & (q[..., 1] <= height - 1)
                 values.append(np.where(inside, bilinear(gray, q[..., 0], q[..., 1]), np.nan))
             diff = values[0] - values[1]
@@ -293,6 +300,13 @@ class LegEdgeTracking:
         uu, h_dir, h = plucker_from_point_direction(self.p_CA[i], best)
         return np.stack(cylinder_edges(uu, h_dir, h, self.geometry.leg_radius))
 
+    def _image_normals(self, pts: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """Unit normals (m, 2) in the distorted image of the ideal line of normal n through the ideal points pts."""
+        t = 0.5 * np.array([-n[1], n[0]])
+        d = self.lens.distort(pts + t) - self.lens.distort(pts - t)
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        return np.stack([d[:, 1], -d[:, 0]], axis=1)
+
     def _fit_edge(self, gray, canny, occluders, l_pred, ends, origin):
         """Fit one edge line near l_pred; None when the support is too weak or the fit jumped.
 
@@ -309,8 +323,15 @@ class LegEdgeTracking:
         corners = np.array([a + w * n, a - w * n, b - w * n, b + w * n])
         height, width = gray.shape
         oc, orow = int(origin[0]), int(origin[1])
-        c0, r0 = np.floor(corners.min(0)).astype(int)
-        c1, r1 = np.ceil(corners.max(0)).astype(int)
+        if self.lens is not None:  # the band's outline in the distorted image
+            k = np.linspace(0.0, 1.0, 9)[:, None]
+            outline = np.concatenate([corners[0] + k * (corners[3] - corners[0]), corners[1] + k * (corners[2] - corners[1])])
+            distorted = self.lens.distort(outline)
+            c0, r0 = np.floor(distorted.min(0) - 1).astype(int)
+            c1, r1 = np.ceil(distorted.max(0) + 1).astype(int)
+        else:
+            c0, r0 = np.floor(corners.min(0)).astype(int)
+            c1, r1 = np.ceil(corners.max(0)).astype(int)
         c0, r0 = max(c0, oc), max(r0, orow)
         c1, r1 = min(c1, oc + width - 1), min(r1, orow + height - 1)
         if c1 <= c0 or r1 <= r0:
@@ -319,6 +340,8 @@ class LegEdgeTracking:
         rows += r0 - orow  # indices in the region of interest; pts below in full-image pixels
         cols += c0 - oc
         pts = np.stack([cols + oc, rows + orow], axis=1).astype(float)
+        if self.lens is not None:
+            pts = self.lens.undistort(pts)  # ideal pixels; rows, cols stay the image's (gradient below)
         dist = pts @ n + l_pred[2]
         along = (pts - a) @ t
         seg = (1 - 2 * s.end_trim) * length
@@ -327,7 +350,8 @@ class LegEdgeTracking:
         # Central-difference gradient at each pixel: dark inside, bright outside.
         rc, cc = np.clip(rows, 1, height - 2), np.clip(cols, 1, width - 2)
         gxy = np.stack([gray[rc, cc + 1] - gray[rc, cc - 1], gray[rc + 1, cc] - gray[rc - 1, cc]], axis=1)
-        keep = (gxy @ n) > s.gradient_cos_min * np.hypot(gxy[:, 0], gxy[:, 1])
+        normals = n if self.lens is None else self._image_normals(pts, n)  # of the (curved) edge in the image
+        keep = np.sum(gxy * normals, axis=-1) > s.gradient_cos_min * np.hypot(gxy[:, 0], gxy[:, 1])
         lo, hi = pts.min(0, initial=np.inf) - s.occlusion_margin, pts.max(0, initial=-np.inf) + s.occlusion_margin
         for poly in occluders:
             if np.any(poly.max(0) < lo) or np.any(poly.min(0) > hi):
@@ -336,7 +360,11 @@ class LegEdgeTracking:
         pts = pts[keep]
         if len(pts) < s.min_support:
             return None
-        pts = subpixel_along_normal(gray, pts - origin, n) + origin
+        if self.lens is None:
+            pts = subpixel_along_normal(gray, pts - origin, n) + origin
+        else:  # refined in the image, across its edge through the Canny pixel, then undistorted
+            pixels = np.stack([cols, rows], axis=1)[keep].astype(float)
+            pts = self.lens.undistort(subpixel_along_normal(gray, pixels, normals[keep]) + origin)
         l_fit, inl = robust_line_fit(pts, l_pred, s.inlier_px)
         n_in = int(inl.sum())
         if n_in < max(s.min_support, s.min_support_fraction * seg):
