@@ -22,9 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from legvision.analysis.rendered_calibration import estimate_from_tracked
-from legvision.models.calibration_problem import assemble
+from legvision.diagrams.posed_legs_scene import PosedLegsScene
 from legvision.models.camera import observe_legs
 from legvision.models.errors import KinematicsError, RecordingError
+from legvision.models.hexapod import forward_kinematics, pose_with_equal_legs
 from legvision.models.io import write_json_atomic
 from legvision.models.lines import direction_from_edges
 from legvision.models.occlusion import TUBE_LENGTH
@@ -76,18 +77,45 @@ def _pose_dict(X: Pose) -> dict:
     return {"R": X.R, "p": X.p}
 
 
+RENDER_SCALE = 2  # a lens is simulated from pinhole images rendered at twice the resolution (models.lens)
+
+
+def finer_camera_config(cfg, factor: int):
+    """The configuration with the camera's resolution (and focal lengths) `factor` times finer, same pixel centres."""
+    c, cam = cfg.camera_settings, cfg.camera
+    return cfg.with_overrides([("camera", "width", c.width * factor), ("camera", "height", c.height * factor),
+                               ("camera", "fx", c.fx * factor), ("camera", "fy", c.fy * factor),
+                               ("camera", "cx", cam.cx * factor + (factor - 1) / 2),
+                               ("camera", "cy", cam.cy * factor + (factor - 1) / 2)])
+
+
 class RecordingSink:
-    """A new recording at `path` fed with rendered RGBA frames and encoder lengths; lens and JPEG from cfg.recording."""
+    """A new recording at `path` fed with platform poses and encoder lengths; lens and JPEG from cfg.recording.
+
+    Without a lens, the image is the rendered camera's (given, or rendered here); with one, the pose is
+    rendered at RENDER_SCALE times the resolution and seen through the lens (models.lens.Lens.distort_image).
+    """
 
     def __init__(self, cfg, path: str | Path):
-        self.path = Path(path)
+        self.cfg, self.path = cfg, Path(path)
         self.intrinsics = simulated_intrinsics(cfg)
         self.lens = self.intrinsics.lens
         self.writer = create_recording(self.path, cfg.recording, self.intrinsics)
+        self._scene = None
 
-    def add(self, time_ns: int, rgba: np.ndarray, q: np.ndarray) -> None:
+    def add(self, time_ns: int, X_WE: Pose, q: np.ndarray, rgba: np.ndarray | None = None) -> None:
+        if self.lens.is_identity and rgba is not None:
+            image = np.asarray(rgba)[..., :3]
+        else:
+            image = self.lens.distort_image(self.scene.render(X_WE)[..., :3], (self.intrinsics.width, self.intrinsics.height))
         self.writer.write_joint_state(time_ns, q)
-        self.writer.write_image(time_ns, self.lens.distort_image(np.asarray(rgba)[..., :3]))
+        self.writer.write_image(time_ns, image)
+
+    @property
+    def scene(self):
+        if self._scene is None:
+            self._scene = PosedLegsScene(self.cfg if self.lens.is_identity else finer_camera_config(self.cfg, RENDER_SCALE))
+        return self._scene
 
     def finish(self, truth: dict) -> Path:
         """Close the recording and write its ground truth beside it (models.recording.truth_path)."""
@@ -102,7 +130,7 @@ class CalibrationRecorder:
         self.sink, self.problem, self.cfg, self.then = RecordingSink(cfg, path), problem, cfg, then
 
     def __call__(self, k, rgba, result) -> None:
-        self.sink.add(k * NS, rgba, self.problem.q[k])
+        self.sink.add(k * NS, self.problem.X_WE[k], self.problem.q[k], rgba)
         if self.then:
             self.then(k, rgba, result)
 
@@ -114,34 +142,44 @@ class CalibrationRecorder:
                                  "jpeg_quality": self.cfg.recording.jpeg_quality})
 
 
-def record_servo_run(cfg, result, path, progress=None) -> Path:
-    """A closed-loop run (diagrams.closed_loop result) as a recording: each logged sample re-rendered at its
-    platform pose (the rendered camera's image of that pose) with the encoder lengths logged with it."""
-    from legvision.diagrams.posed_legs_scene import PosedLegsScene
-
-    scene = PosedLegsScene(cfg)
+def record_poses(cfg, times_s, poses, q, path, kind: str = "servo", progress=None) -> Path:
+    """Platform poses (rendered, through the lens of cfg.recording) with their encoder lengths q (n, 6) as a
+    recording at times_s, the ground truth (poses, directions u_C of eq. 17, ^cA_i) beside it."""
     sink = RecordingSink(cfg, path)
-    q = np.asarray(result.signals["leg_lengths"])
-    times_ns = np.round(np.asarray(result.times) * NS).astype(np.int64)
-    n = len(times_ns)
+    times_ns = np.round(np.asarray(times_s, float) * NS).astype(np.int64)
     u_C = []
-    for k in range(n):
-        X = result.platform_poses[k]
-        sink.add(int(times_ns[k]), scene.render(X), q[k])
+    for k, X in enumerate(poses):
+        sink.add(int(times_ns[k]), X, np.asarray(q[k], float))
         u_C.append(observe_legs(cfg.geometry, cfg.camera, X).u_C)
         if progress:
-            progress(k + 1, n)
-    return sink.finish({"kind": "servo", "p_CA": cfg.p_CA_true, "times_ns": times_ns.tolist(),
-                        "X_WE": [_pose_dict(X) for X in result.platform_poses], "u_C": np.array(u_C),
+            progress(k + 1, len(poses))
+    return sink.finish({"kind": kind, "p_CA": cfg.p_CA_true, "times_ns": times_ns.tolist(),
+                        "X_WE": [_pose_dict(X) for X in poses], "u_C": np.array(u_C),
                         "distortion": list(cfg.recording.distortion), "jpeg_quality": cfg.recording.jpeg_quality})
 
 
+def record_servo_run(cfg, result, path, progress=None) -> Path:
+    """A closed-loop run (diagrams.closed_loop result) as a recording: each logged sample re-rendered at its
+    platform pose (the rendered camera's image of that pose) with the encoder lengths logged with it."""
+    return record_poses(cfg, result.times, result.platform_poses, np.asarray(result.signals["leg_lengths"]), path,
+                        progress=progress)
+
+
 def _reset_pose(geometry, q: np.ndarray, frame) -> Pose:
-    try:
-        return assemble(geometry, q)
-    except KinematicsError as exc:
-        raise RecordingError(f"frame {frame.index} at {seconds(frame.time_ns)}: the encoder lengths "
-                             f"{np.round(q, 6).tolist()} cannot be assembled ({exc})") from None
+    """Forward kinematics of the encoder lengths (a real or simulated robot may read a few micrometres beyond
+    the nominal stroke: the stroke is not checked here)."""
+    last = None
+    for seed in (geometry.home_pose(), pose_with_equal_legs(geometry, geometry.q_median),
+                 pose_with_equal_legs(geometry, geometry.stroke_max)):
+        try:
+            X = forward_kinematics(geometry, q, seed=seed, check_stroke=False).X_WE
+        except KinematicsError as exc:
+            last = exc
+            continue
+        if X.p[2] > 0:  # the platform above the base
+            return X
+    raise RecordingError(f"frame {frame.index} at {seconds(frame.time_ns)}: the encoder lengths "
+                         f"{np.round(q, 6).tolist()} cannot be assembled ({last})")
 
 
 def calibrate_recording(cfg, path, method: str, noise_deg: float, progress=None):
@@ -234,6 +272,8 @@ def track_recording(cfg, path, out_dir, progress=None) -> dict:
                     progress(frames)
         except RecordingError as exc:
             error = exc
+    if frames == 0 and error is None:
+        error = RecordingError(f"{path}: no image in the recording")
     wall = time.perf_counter() - t0
     summary = {"input": str(path), "frames": frames, "valid_frames_per_leg": valid_count.tolist(),
                "intrinsics": reader.intrinsics.as_dict(), "wall_time_s": wall,

@@ -27,6 +27,8 @@ COMMANDS = [
     ("image-noise", "legvision.cli.image_noise"),
     ("bench", "legvision.cli.bench"),
     ("compare", "legvision.cli.compare"),
+    ("intrinsics", "legvision.cli.intrinsics"),
+    ("track", "legvision.cli.track"),
 ]
 
 

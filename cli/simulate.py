@@ -42,6 +42,9 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print summary.json on stdout")
     p.add_argument("--no-html", action="store_true", help="skip the Meshcat recording (faster)")
     p.add_argument("--no-media", action="store_true", help="with --camera rendered: skip the annotated frames and the GIF")
+    p.add_argument("--record", metavar="FILE.mcap|FILE.db3|DIR", help="with --camera rendered: also write the run as a "
+                   "recording (images, camera info, encoder lengths; recording.distortion, recording.jpeg_quality) with "
+                   "its ground truth beside it, for 'legvision track --input' (docs/recordings.md)")
     p.add_argument("--meshcat", action="store_true", help="serve the live Meshcat view: print its URL, run at real-time speed, keep serving (with the replay) until Ctrl-C")
     p.add_argument("--meshcat-host", metavar="HOST", default=None,
                    help="interface the Meshcat server listens on (default: localhost only; Meshcat has no "
@@ -203,6 +206,12 @@ def run(args) -> int:
         p_CA = calibration["p_CA"]
         R_C0C = [X.R for X in check_calibration_cameras(args.calibration, calibration, len(cfg.cameras))]
     out = Path(args.out)
+    if args.record:
+        from legvision.cli.recorded import check_record_path
+
+        if args.camera != "rendered":
+            raise ConfigError("--record writes the rendered camera's images: use it with --camera rendered")
+        check_record_path(args.record)
     claim_output_folder(out, args)  # writable (tried, so it also holds for root and /proc), locked, this run's
     check_memory(cfg, args.camera)
 
@@ -241,6 +250,13 @@ def run(args) -> int:
                 write_servo_media(cfg, result, out, camera_index=k)
     except OSError as exc:
         raise ConfigError(f"cannot write the results into {out}: {exc.strerror or exc}") from None
+    if args.record:
+        from legvision.analysis.image_noise import stderr_progress
+        from legvision.analysis.recordings import record_servo_run
+
+        print(f"simulate: recording the run into {args.record}", file=sys.stderr, flush=True)
+        record_servo_run(cfg, result, args.record,
+                         progress=None if args.quiet else stderr_progress("simulate --record: frame", 25))
     if summary["status"] == "diverged":
         from legvision.models.errors import EXIT_DIVERGED
 

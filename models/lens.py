@@ -5,7 +5,7 @@ A point at normalized pinhole coordinates (x, y) is seen at
     y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y,     r^2 = x^2 + y^2,
 then in pixels through K. `Lens.distort` maps ideal (pinhole) pixels to the pixels of the distorted
 image, `Lens.undistort` back (OpenCV's iterative inverse); `distort_image` makes the image a camera with
-this lens would deliver from a pinhole rendering (one remap). The leg-edge tracker undistorts only the
+this lens would deliver from a pinhole rendering (a supersampled remap). The leg-edge tracker undistorts only the
 edge points it uses, never whole images.
 """
 from __future__ import annotations
@@ -52,18 +52,37 @@ class Lens:
         out = cv2.undistortPoints(flat, self.K, np.asarray(self.D, float), None, None, self.K, criteria)
         return out.reshape(pixels.shape)
 
-    def distort_image(self, image: np.ndarray) -> np.ndarray:
-        """The image this lens delivers of a scene whose pinhole image is `image` (bilinear remap)."""
-        if self.is_identity:
-            return np.array(image, copy=True)
-        ideal = self._remap_grid(*image.shape[:2])
-        return cv2.remap(np.ascontiguousarray(image), ideal[..., 0], ideal[..., 1], cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
+    def distort_image(self, image: np.ndarray, size: tuple[int, int] | None = None, supersample: int = 2) -> np.ndarray:
+        """The image (size (width, height), default image's) this lens delivers of a scene whose pinhole image
+        is `image`, rendered at the camera's resolution or an integer multiple f of it (pixel centres: c_f = f c +
+        (f - 1) / 2).
 
-    def _remap_grid(self, h: int, w: int) -> np.ndarray:
-        """Ideal pixel (float32, (h, w, 2)) seen at each distorted pixel, computed once per image size."""
+        Each output pixel averages supersample^2 bilinear samples of `image` at the ideal points seen across
+        it (a box-filtered sensor pixel). Resampling a pinhole rendering at the camera's own resolution bends
+        its hard edges by ~0.1 px with their sub-pixel phase, which a real lens does not do: rendered at f = 2,
+        supersample = 2, leg edges are measured through the lens as accurately as in the pinhole images.
+        """
+        h_in, w_in = image.shape[:2]
+        w, h = size or (w_in, h_in)
+        f = w_in // w
+        if f < 1 or (f * w, f * h) != (w_in, h_in):
+            raise ValueError(f"a {w_in}x{h_in} image is not an integer multiple of {w}x{h}")
+        if self.is_identity and f == 1:
+            return np.array(image, copy=True)
+        ideal = self.ideal_grid(h, w, supersample) * f + (f - 1) / 2
+        fine = cv2.remap(np.ascontiguousarray(image), ideal[..., 0], ideal[..., 1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+        return cv2.resize(fine, (w, h), interpolation=cv2.INTER_AREA) if supersample > 1 else fine
+
+    def ideal_grid(self, h: int, w: int, supersample: int) -> np.ndarray:
+        """Ideal pixel (float32, (s h, s w, 2)) at the sub-pixel centres of the distorted image, once per size."""
         cache = self.__dict__.setdefault("_grids", {})
-        if (h, w) not in cache:
-            cols, rows = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-            cache[(h, w)] = self.undistort(np.stack([cols, rows], axis=-1)).astype(np.float32)
-        return cache[(h, w)]
+        key = (h, w, supersample)
+        if key not in cache:
+            s = supersample
+            offsets = (np.arange(s) + 0.5) / s - 0.5
+            cols = (np.arange(w)[:, None] + offsets[None]).ravel()
+            rows = (np.arange(h)[:, None] + offsets[None]).ravel()
+            cc, rr = np.meshgrid(cols, rows)
+            cache[key] = self.undistort(np.stack([cc, rr], axis=-1)).astype(np.float32)
+        return cache[key]
