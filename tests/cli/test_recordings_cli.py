@@ -1,5 +1,6 @@
 """`track --input`, `calibrate --input`, `--record` and `intrinsics` on small generated recordings, in subprocesses:
 every defect of a real file gives one line naming the topic, frame or time, exit 2, and the frames before it are kept."""
+import dataclasses
 import json
 import subprocess
 import sys
@@ -86,8 +87,6 @@ def test_calibrate_input_names_an_encoder_reading_without_image(tmp_path):
 def test_bag_without_the_expected_topics(tmp_path):
     rec = load_config().recording
     intr = Intrinsics(160, 120, np.array([[160.0, 0, 79.5], [0, 160.0, 59.5], [0, 0, 1]]))
-    import dataclasses
-
     with BagRecordingWriter(tmp_path / "r.mcap", intr, dataclasses.replace(rec, joint_states_topic="/robot/joints")) as w:
         w.write_joint_state(0, np.full(6, 0.345))
         w.write_image(0, np.zeros((120, 160, 3), np.uint8))
