@@ -7,10 +7,10 @@ import numpy as np
 from legvision.analysis.calibration.linear import CalibrationEstimate, estimate_linear
 from legvision.analysis.leg_calibration import absolute_orientation
 from legvision.models.calibration_problem import noise_sigma
-from legvision.models.errors import CalibrationError
+from legvision.models.errors import CalibrationError, VisibilityError
 from legvision.models.lines import cylinder_edges, direction_from_edges, plucker_from_point_direction
 from legvision.models.pose import Pose
-from legvision.models.so3 import rotation_from_rotvec, unit
+from legvision.models.so3 import rotation_from_rotvec, skew, unit
 
 METHODS = ("linear", "refined")
 ENCODER_STD_M = 1e-6  # weight of the encoder lengths in the bundle (m): practically a constraint
@@ -48,6 +48,40 @@ def predicted_edges(p_CA: np.ndarray, u_C: np.ndarray, radius: float) -> np.ndar
     return np.stack([e1, e2], axis=-2)
 
 
+def predicted_edges_jacobian(p_CA: np.ndarray, d: np.ndarray, radius: float):
+    """Eq. (15)-(16) for the axis through p_CA (..., 3) along d / |d| (d (..., 3), any length), with derivatives.
+
+    Returns the edges e (..., 2, 3), de/dp (..., 2, 3, 3) and de/dd (..., 2, 3, 3), by the chain rule through
+    u = d/|d|, m = p x u = h h_dir (eq. 4), cos = sqrt(h^2 - R^2)/h, sin = R/h and e = -+cos h_dir - sin u x h_dir.
+    """
+    L = np.linalg.norm(d, axis=-1)[..., None]
+    u = d / L
+    eye = np.eye(3)
+    du_dd = (eye - u[..., :, None] * u[..., None, :]) / L[..., None]
+    m = np.cross(p_CA, u)
+    h = np.linalg.norm(m, axis=-1)[..., None]
+    if np.any(h < 1e-12):
+        raise VisibilityError("a line passes through the reference point: its h_dir is undefined")
+    if np.any(h <= radius):
+        raise VisibilityError("the optical centre lies inside a leg cylinder")
+    hd = m / h
+    cos, sin = np.sqrt(h**2 - radius**2) / h, radius / h
+    side = np.cross(u, hd)
+    e = np.stack([-cos * hd - sin * side, cos * hd - sin * side], axis=-2)
+    dhd_dm = (eye - hd[..., :, None] * hd[..., None, :]) / h[..., None]
+    skew_u = skew(u)
+    dcos_dh, dsin_dh = radius**2 / (cos * h**3), -radius / h**2  # (..., 1)
+    out = []
+    for dm, extra_side in ((-skew_u, None), (skew(p_CA) @ du_dd, -skew(hd) @ du_dd)):  # d/dp, d/dd
+        dh = np.einsum("...i,...ij->...j", hd, dm)[..., None, :]  # (..., 1, 3)
+        dhd = dhd_dm @ dm
+        dside = skew_u @ dhd if extra_side is None else skew_u @ dhd + extra_side
+        common = -side[..., :, None] * (dsin_dh[..., None] * dh) - sin[..., None] * dside
+        along = hd[..., :, None] * (dcos_dh[..., None] * dh) + cos[..., None] * dhd
+        out.append(np.stack([common - along, common + along], axis=-3))
+    return e, out[0], out[1]
+
+
 class _BundleModel:
     """Refined parameterization: globals (A 18, B 18, dq 6), per configuration (dt 3, dw 3)."""
 
@@ -73,6 +107,72 @@ class _BundleModel:
             r_edge = r_edge * self.seen_weights  # residuals only for the seen legs
         r_enc = (L - self.q - dq) * self.w_enc
         return np.concatenate([r_edge, r_enc], axis=1)
+
+    # Global columns of leg i: A_i (3i..3i+2), B_i (18+3i..), dq_i (36+i); each leg's residuals see only its 7.
+    LEG_COLUMNS = np.array([[3 * i, 3 * i + 1, 3 * i + 2, 18 + 3 * i, 19 + 3 * i, 20 + 3 * i, 36 + i] for i in range(6)])
+
+    def jacobian_blocks(self, x, R, t):
+        """Analytic Jacobian, sparse: per leg J_g (n, 6, 5, 7) on LEG_COLUMNS and J_l (n, 6, 5, 6), rows = the leg's
+        4 edge residuals then its encoder residual.
+
+        d_ij = R_j B_i + t_j - A_i; de/dA = de/dp - de/dd, de/dB = de/dd R_j, de/dt = de/dd and, for the local
+        rotation R_j <- exp([w]x) R_j, de/dw = -de/dd [R_j B_i]x; the encoder residual has dL/dd = u^T.
+        """
+        A, B, _ = self.unpack(x)
+        n = len(R)
+        RB = np.einsum("nij,kj->nki", R, B)
+        d = RB + t[:, None, :] - A[None]
+        u = d / np.linalg.norm(d, axis=-1)[..., None]
+        _, de_dp, de_dd = predicted_edges_jacobian(np.broadcast_to(A, d.shape), d, self.radius)
+        Tt = np.swapaxes(self.T, -1, -2) * self.w_edge  # (n, 6, 2, 2, 3): edge residuals = Tt @ e
+        dr_dd = (Tt @ de_dd).reshape(n, 6, 4, 3)
+        dr_dA = (Tt @ de_dp).reshape(n, 6, 4, 3) - dr_dd
+        dr_dB = dr_dd @ R[:, None]
+        dr_dw = -dr_dd @ skew(RB)
+        if self.seen_weights is not None:
+            seen = self.seen_weights.reshape(n, 6, 4, 1)
+            dr_dd, dr_dA, dr_dB, dr_dw = dr_dd * seen, dr_dA * seen, dr_dB * seen, dr_dw * seen
+        du = u * self.w_enc  # (n, 6, 3): the encoder residual over d
+        J_g = np.zeros((n, 6, 5, 7))
+        J_g[:, :, :4, :3], J_g[:, :, :4, 3:6] = dr_dA, dr_dB
+        J_g[:, :, 4, :3], J_g[:, :, 4, 3:6], J_g[:, :, 4, 6] = -du, np.einsum("nki,nij->nkj", du, R), -self.w_enc
+        J_l = np.empty((n, 6, 5, 6))
+        J_l[:, :, :4, :3], J_l[:, :, :4, 3:] = dr_dd, dr_dw
+        J_l[:, :, 4, :3], J_l[:, :, 4, 3:] = du, np.cross(RB, du)  # dL/dw = (R B x u)^T
+        return J_g, J_l
+
+    def residual_blocks(self, r):
+        """The residual (n, 30) of `residual` in the rows of `jacobian_blocks` (n, 6, 5)."""
+        return np.concatenate([r[:, :24].reshape(len(r), 6, 4), r[:, 24:, None]], axis=-1)
+
+    def jacobians(self, x, R, t):
+        """Analytic J_g (n, 30, 42) and J_l (n, 30, 6) of `residual`, dense, in the layout of `_jacobians`."""
+        J_g_blocks, J_l_blocks = self.jacobian_blocks(x, R, t)
+        n = len(R)
+        J_g = np.zeros((n, 6, 5, 42))
+        for i, cols in enumerate(self.LEG_COLUMNS):
+            J_g[:, i, :, cols] = np.moveaxis(J_g_blocks[:, i], -1, 0)
+        order = lambda J: np.concatenate([J[:, :, :4].reshape(n, 24, -1), J[:, :, 4]], axis=1)  # noqa: E731
+        return order(J_g), order(J_l_blocks)
+
+    def normal_blocks(self, x, R, t, r, fixed):
+        """`_normal_blocks` of the analytic Jacobian, from its leg blocks: U is block diagonal (one 7 x 7 per leg)."""
+        J_g, J_l = self.jacobian_blocks(x, R, t)
+        J_l[fixed] = 0.0
+        rb = self.residual_blocks(r)
+        n = len(R)
+        J_gT = np.swapaxes(J_g, -1, -2)  # (n, 6, 7, 5)
+        perm = self.LEG_COLUMNS.ravel()
+        U = np.zeros((42, 42))
+        for i, cols in enumerate(self.LEG_COLUMNS):
+            U[np.ix_(cols, cols)] = np.sum(J_gT[:, i] @ J_g[:, i], axis=0)
+        W = np.empty((n, 42, 6))
+        W[:, perm] = (J_gT @ J_l).reshape(n, 42, 6)
+        gg = np.empty(42)
+        gg[perm] = np.sum(J_gT @ rb[..., None], axis=0).ravel()
+        J_l = J_l.reshape(n, 30, 6)
+        J_lT = np.swapaxes(J_l, 1, 2)
+        return U, J_lT @ J_l, W, gg, (J_lT @ rb.reshape(n, 30, 1))[..., 0]
 
     @staticmethod
     def move_global(x, dx):
@@ -130,7 +230,18 @@ def _jacobians(model, x, Lp, Lq, eps=1e-7):
     return J_g, J_l
 
 
+def analytic_normal_blocks(model, x, Lp, Lq, r, fixed):
+    """The normal-equation blocks from the model's analytic sparse Jacobian."""
+    return model.normal_blocks(x, Lp, Lq, r, fixed)
+
+
+def central_difference_normal_blocks(model, x, Lp, Lq, r, fixed):
+    """The normal-equation blocks from the central-difference Jacobian (`_jacobians`, the reference)."""
+    return _normal_blocks(*_jacobians(model, x, Lp, Lq), r, fixed)
+
+
 def _normal_blocks(J_g, J_l, r, fixed):
+    """U = sum_j J_gj^T J_gj, V_j = J_lj^T J_lj, W_j = J_gj^T J_lj and the gradients (J_l of fixed configurations zeroed)."""
     J_l = J_l.copy()
     J_l[fixed] = 0.0
     U = np.einsum("nmp,nmq->pq", J_g, J_g)
@@ -139,8 +250,11 @@ def _normal_blocks(J_g, J_l, r, fixed):
     return U, V, W, np.einsum("nmp,nm->p", J_g, r), np.einsum("nma,nm->na", J_l, r)
 
 
-def _schur(U, V, W, fixed, lam=0.0):
-    """S = U - sum_j W_j V_j^-1 W_j^T (with Levenberg-Marquardt damping lam) and V^-1."""
+def _schur(U, V, W, fixed, lam=0.0, fast=True):
+    """S = U - sum_j W_j V_j^-1 W_j^T (with Levenberg-Marquardt damping lam) and V^-1.
+
+    fast: the sum by stacked matrix products; else by the three-operand einsum of the reference (~40x slower).
+    """
     Ud = U + lam * np.diag(np.diag(U))
     Vd = V + lam * np.einsum("nab,ab->nab", V, np.eye(V.shape[-1]))
     idle = np.diagonal(Vd, axis1=-2, axis2=-1) == 0.0  # local parameters no residual sees (a hidden leg's direction)
@@ -150,22 +264,34 @@ def _schur(U, V, W, fixed, lam=0.0):
     Vd[fixed] = np.eye(V.shape[-1])
     Vinv = np.linalg.inv(Vd)
     Vinv[fixed] = 0.0
-    S = Ud - np.einsum("npa,nab,nqb->pq", W, Vinv, W)
+    if fast:
+        S = Ud - np.sum(W @ Vinv @ np.swapaxes(W, 1, 2), axis=0)
+    else:
+        S = Ud - np.einsum("npa,nab,nqb->pq", W, Vinv, W)
     return S, Vinv
 
 
-def _levenberg_marquardt(model, x, Lp, Lq, fixed, max_iterations=50, tol=1e-12):
+def _levenberg_marquardt(model, x, Lp, Lq, fixed, max_iterations=50, tol=1e-12, fast=False):
+    """Levenberg-Marquardt on the Schur complement of the local parameters.
+
+    fast: analytic sparse normal blocks (`model.normal_blocks`) and matrix-product reductions; else the
+    reference (central-difference Jacobian, einsum reductions), the estimator as it was before issue 16.
+    """
+    normal = analytic_normal_blocks if fast else central_difference_normal_blocks
     r = model.residual(x, Lp, Lq)
     cost = float(np.sum(r**2))
     lam, it = 1e-4, 0
     for it in range(1, max_iterations + 1):
-        J_g, J_l = _jacobians(model, x, Lp, Lq)
-        U, V, W, gg, gl = _normal_blocks(J_g, J_l, r, fixed)
+        U, V, W, gg, gl = normal(model, x, Lp, Lq, r, fixed)
         improved = False
         while lam < 1e10:
-            S, Vinv = _schur(U, V, W, fixed, lam)
-            dg = np.linalg.solve(S, -gg + np.einsum("npa,nab,nb->p", W, Vinv, gl))
-            dl = -np.einsum("nab,nb->na", Vinv, gl + np.einsum("npa,p->na", W, dg))
+            S, Vinv = _schur(U, V, W, fixed, lam, fast)
+            if fast:
+                dg = np.linalg.solve(S, -gg + np.sum(W @ (Vinv @ gl[..., None]), axis=0)[:, 0])
+                dl = -(Vinv @ (gl + (dg @ W))[..., None])[..., 0]
+            else:
+                dg = np.linalg.solve(S, -gg + np.einsum("npa,nab,nb->p", W, Vinv, gl))
+                dl = -np.einsum("nab,nb->na", Vinv, gl + np.einsum("npa,p->na", W, dg))
             x_new = model.move_global(x, dg)
             Lp_new, Lq_new = model.move_local(Lp, Lq, dl)
             r_new = model.residual(x_new, Lp_new, Lq_new)
@@ -181,9 +307,8 @@ def _levenberg_marquardt(model, x, Lp, Lq, fixed, max_iterations=50, tol=1e-12):
         lam = max(lam / 10.0, 1e-9)
         if drop <= tol * max(cost, 1e-30) or np.max(np.abs(dg)) < 1e-14:
             break
-    J_g, J_l = _jacobians(model, x, Lp, Lq)
-    U, V, W, _, _ = _normal_blocks(J_g, J_l, r, fixed)
-    S, _ = _schur(U, V, W, fixed)
+    U, V, W, _, _ = normal(model, x, Lp, Lq, r, fixed)
+    S, _ = _schur(U, V, W, fixed, fast=fast)
     return x, Lp, Lq, cost, it, S
 
 
@@ -199,12 +324,22 @@ def rigid_fit(P: np.ndarray, Q: np.ndarray) -> Pose:
     return absolute_orientation(P, Q)
 
 
+def rigid_fit_batch(P: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`rigid_fit` of the points P (m, 3) to each set Q (n, m, 3) at once: R (n, 3, 3), t (n, 3) with Q_j ~ R_j P + t_j."""
+    cP, cQ = P.mean(axis=0), Q.mean(axis=1)
+    U, _, Vt = np.linalg.svd(np.swapaxes(Q - cQ[:, None], 1, 2) @ (P - cP))
+    D = np.ones((len(Q), 3))
+    D[:, 2] = np.sign(np.linalg.det(U @ Vt))
+    R = (U * D[:, None, :]) @ Vt
+    return R, cQ - R @ cP
+
+
 def camera_to_base_from_design(p_CA: np.ndarray, p_WA_design: np.ndarray) -> Pose:
     """X_CW with W the frame in which the estimated A_i best fit the nominal design (the gauge of W)."""
     return rigid_fit(p_WA_design, p_CA)
 
 
-def _initial_bundle(edges, q, p_CA, visible=None):
+def _initial_bundle(edges, q, p_CA, visible=None, batched=True):
     """Start of the bundle from the linear A_i: B_ij = A_i + q_ij u_ij (eq. 17), E = C at config 0.
 
     With hidden legs (visible (n, 6)): B_i from config 0 where seen, else carried from the first
@@ -215,11 +350,15 @@ def _initial_bundle(edges, q, p_CA, visible=None):
         u = direction_from_edges(edges[..., 0, :], edges[..., 1, :])
         p_CB = p_CA[None] + q[..., None] * u
         B = p_CB[0]
-        poses = [rigid_fit(B, p_CB[j]) for j in range(len(q))]
+        if batched:
+            R, t = rigid_fit_batch(B, p_CB)
+        else:
+            poses = [rigid_fit(B, p_CB[j]) for j in range(len(q))]
+            R, t = np.stack([X.R for X in poses]), np.stack([X.p for X in poses])
     else:
         B, poses = _initial_bundle_partial(edges, q, p_CA, visible)
-    R = np.stack([X.R for X in poses])
-    t = np.stack([X.p for X in poses])
+        R = np.stack([X.R for X in poses])
+        t = np.stack([X.p for X in poses])
     R[0], t[0] = np.eye(3), np.zeros(3)
     return np.concatenate([p_CA.ravel(), B.ravel(), np.zeros(6)]), R, t
 
@@ -248,10 +387,24 @@ def _initial_bundle_partial(edges, q, p_CA, visible):
     return B, poses
 
 
+IMPLEMENTATIONS = ("fast", "reference")
+
+
+def _is_fast(implementation: str) -> bool:
+    if implementation not in IMPLEMENTATIONS:
+        raise CalibrationError(f"unknown bundle implementation {implementation!r} (known: {', '.join(IMPLEMENTATIONS)})")
+    return implementation == "fast"
+
+
 def estimate_refined(edges: np.ndarray, q: np.ndarray, radius: float, amplitude_rad: float,
                      initial: CalibrationEstimate | None = None, p_WA_design: np.ndarray | None = None,
-                     max_iterations: int = 50, visible: np.ndarray | None = None) -> CalibrationEstimate:
+                     max_iterations: int = 50, visible: np.ndarray | None = None,
+                     implementation: str = "fast") -> CalibrationEstimate:
     """Maximum-likelihood bundle adjustment (see the module docstring), started from eq. (39).
+
+    implementation "fast" (analytic sparse Jacobian, `_BundleModel.normal_blocks`) or "reference" (the
+    estimator before issue 16: central-difference Jacobian, 96 residual evaluations each; einsum reductions).
+    Both run the same Levenberg-Marquardt iterations from the same start.
 
     edges (n, 6, 2, 3), q (n, 6) encoder lengths, visible (n, 6) seen legs (None: all): edge
     residuals only for the seen legs, the six encoder lengths and a platform pose for every
@@ -262,10 +415,10 @@ def estimate_refined(edges: np.ndarray, q: np.ndarray, radius: float, amplitude_
     initial = initial or estimate_linear(edges, radius, mask)
     sigma = max(noise_sigma(amplitude_rad), 1e-9)
     model = _BundleModel(edges, q, radius, sigma, visible=mask)
-    x, R, t = _initial_bundle(edges, q, initial.p_CA, mask)
+    x, R, t = _initial_bundle(edges, q, initial.p_CA, mask, batched=implementation == "fast")
     fixed = np.zeros(len(q), dtype=bool)
     fixed[0] = True
-    x, R, t, cost, iterations, S = _levenberg_marquardt(model, x, R, t, fixed, max_iterations)
+    x, R, t, cost, iterations, S = _levenberg_marquardt(model, x, R, t, fixed, max_iterations, fast=_is_fast(implementation))
     n_res = edges.shape[0] * 30 if mask is None else 4 * int(mask.sum()) + 6 * edges.shape[0]
     dof = n_res - (model.n_global + model.n_local * (len(q) - 1))
     factor = cost / dof
@@ -276,6 +429,11 @@ def estimate_refined(edges: np.ndarray, q: np.ndarray, radius: float, amplitude_
         X_CW = camera_to_base_from_design(A, p_WA_design)
         extra["X_CW"] = {"R": X_CW.R, "p": X_CW.p}
     return CalibrationEstimate("refined", A.copy(), _global_covariance(S) * factor, extra)
+
+
+def estimate_refined_reference(edges, q, radius, amplitude_rad, **kwargs) -> CalibrationEstimate:
+    """The refined estimator with central-difference Jacobians (as before issue 16), for comparisons."""
+    return estimate_refined(edges, q, radius, amplitude_rad, implementation="reference", **kwargs)
 
 
 def estimate(method: str, edges, q, radius, amplitude_rad, p_WA_design=None, visible=None) -> CalibrationEstimate:

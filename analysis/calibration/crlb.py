@@ -4,6 +4,9 @@ from __future__ import annotations
 import numpy as np
 
 from legvision.analysis.calibration.bundle import (
+    _is_fast,
+    analytic_normal_blocks,
+    central_difference_normal_blocks,
     _BundleModel,
     _global_covariance,
     _jacobians,
@@ -15,8 +18,8 @@ from legvision.models.calibration_problem import CalibrationProblem, noise_sigma
 from legvision.models.hexapod import inverse_kinematics
 
 
-def crlb_refined(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarray:
-    """CRLB (6, 3, 3) of ^cA_i for the bundle parameterization at the true parameters."""
+def crlb_refined(problem: CalibrationProblem, amplitude_rad: float, implementation: str = "fast") -> np.ndarray:
+    """CRLB (6, 3, 3) of ^cA_i for the bundle parameterization at the true parameters (implementation: see estimate_refined)."""
     if amplitude_rad == 0.0:
         return np.zeros((6, 3, 3))
     g, X_CW = problem.geometry, problem.camera.X_CW
@@ -32,9 +35,10 @@ def crlb_refined(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarra
     fixed = np.zeros(problem.n, dtype=bool)
     fixed[0] = True
     r = model.residual(x, R, t)
-    J_g, J_l = _jacobians(model, x, R, t)
-    U, V, W, _, _ = _normal_blocks(J_g, J_l, r, fixed)
-    S, _ = _schur(U, V, W, fixed)
+    fast = _is_fast(implementation)
+    normal = analytic_normal_blocks if fast else central_difference_normal_blocks
+    U, V, W, _, _ = normal(model, x, R, t, r, fixed)
+    S, _ = _schur(U, V, W, fixed, fast=fast)
     return _global_covariance(S)
 
 
@@ -49,7 +53,7 @@ def crlb_linear(problem: CalibrationProblem, amplitude_rad: float) -> np.ndarray
     r = model.residual(x, U_C, None)
     J_g, J_l = _jacobians(model, x, U_C, None)
     U, V, W, _, _ = _normal_blocks(J_g, J_l, r, fixed)
-    S, _ = _schur(U, V, W, fixed)
+    S, _ = _schur(U, V, W, fixed, fast=False)  # as before issue 16, bit for bit (computed once per campaign)
     return _global_covariance(S)
 
 

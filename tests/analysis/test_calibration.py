@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from legvision.analysis import calibration as cal
+from legvision.models.errors import CalibrationError
 from legvision.models.hexapod import inverse_kinematics
 from legvision.models.measurement import measure_leg_edges
 from legvision.models.noise import perturb_unit_vectors
@@ -161,3 +162,71 @@ def test_linear_covariance_matches_analytic_ols_formula(problem, cfg):
         H = problem.exact_edges[:, i].reshape(-1, 3)
         ols = sigma**2 * (A[i] @ A[i] - g.leg_radius**2) * np.linalg.inv(H.T @ H)
         np.testing.assert_allclose(np.trace(bound[i]), np.trace(ols), rtol=0.05)
+
+
+def _perturbed_bundle(problem, cfg, visible=None, seed=5):
+    """A noisy data set, its bundle model and a point near (not at) the optimum."""
+    g = cfg.geometry
+    rng = np.random.default_rng(seed)
+    edges = cal.kinematic_edges(problem, np.deg2rad(0.1), rng)
+    model = cal._BundleModel(edges, problem.q, g.leg_radius, 1e-3, visible=visible)
+    x, R, t = cal._initial_bundle(edges, problem.q, cal.estimate_linear(edges, g.leg_radius).p_CA)
+    R, t = model.move_local(R, t, 1e-3 * rng.normal(size=(problem.n, 6)))
+    return edges, model, x + 1e-3 * rng.normal(size=42), R, t
+
+
+@pytest.mark.parametrize("hide", [False, True])
+def test_analytic_bundle_jacobian_equals_central_differences(problem, cfg, hide):
+    visible = None
+    if hide:
+        visible = np.ones((problem.n, 6), bool)
+        visible[::3, 2] = visible[1::5, 4] = False
+    _, model, x, R, t = _perturbed_bundle(problem, cfg, visible)
+    J_g, J_l = model.jacobians(x, R, t)
+    D_g, D_l = cal._jacobians(model, x, R, t)
+    # central differences with eps = 1e-7 agree to ~1e-9 of the largest entry (the 1e6 encoder weight)
+    np.testing.assert_allclose(J_g, D_g, rtol=0, atol=1e-7 * np.abs(D_g).max())
+    np.testing.assert_allclose(J_l, D_l, rtol=0, atol=1e-7 * np.abs(D_l).max())
+    edge_rows = np.s_[:, :24]  # the edge rows alone, on their own scale (1/sigma = 1e3)
+    np.testing.assert_allclose(J_g[edge_rows], D_g[edge_rows], rtol=0, atol=1e-6 * np.abs(D_g[edge_rows]).max())
+    np.testing.assert_allclose(J_l[edge_rows], D_l[edge_rows], rtol=0, atol=1e-6 * np.abs(D_l[edge_rows]).max())
+
+
+def test_sparse_normal_blocks_equal_the_dense_products(problem, cfg):
+    _, model, x, R, t = _perturbed_bundle(problem, cfg)
+    r = model.residual(x, R, t)
+    fixed = np.zeros(problem.n, bool)
+    fixed[0] = True
+    dense = cal._normal_blocks(*model.jacobians(x, R, t), r, fixed)
+    for got, want in zip(model.normal_blocks(x, R, t, r, fixed), dense):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_rigid_fit_batch_equals_rigid_fit(rng):
+    P = rng.normal(size=(6, 3))
+    Q = np.stack([Pose(rotation_from_rotvec(rng.normal(size=3)), rng.normal(size=3)).apply(P) + 1e-3 * rng.normal(size=(6, 3))
+                  for _ in range(4)])
+    R, t = cal.rigid_fit_batch(P, Q)
+    for j in range(4):
+        X = cal.rigid_fit(P, Q[j])
+        np.testing.assert_allclose(R[j], X.R, atol=1e-14)
+        np.testing.assert_allclose(t[j], X.p, atol=1e-14)
+
+
+def test_fast_refined_estimator_equals_the_reference(problem, cfg):
+    """Analytic sparse Jacobian vs the central-difference reference: the same optimum, covariance and iterations."""
+    g = cfg.geometry
+    amp = np.deg2rad(0.1)
+    for seed in (1, 2):
+        edges = cal.kinematic_edges(problem, amp, np.random.default_rng([21, seed]))
+        fast = cal.estimate_refined(edges, problem.q, g.leg_radius, amp, p_WA_design=g.p_WA)
+        ref = cal.estimate_refined_reference(edges, problem.q, g.leg_radius, amp, p_WA_design=g.p_WA)
+        assert np.abs(fast.p_CA - ref.p_CA).max() < 1e-9  # m; the error itself is ~1e-4 m
+        assert np.abs(ref.p_CA - problem.p_CA_true).max() > 1e-5
+        np.testing.assert_allclose(fast.extra["joint_offsets"], ref.extra["joint_offsets"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(fast.p_CA_cov, ref.p_CA_cov, rtol=1e-6, atol=1e-6 * np.abs(ref.p_CA_cov).max())
+        assert fast.extra["iterations"] == ref.extra["iterations"]
+    np.testing.assert_allclose(cal.crlb_refined(problem, amp), cal.crlb_refined(problem, amp, implementation="reference"),
+                               rtol=1e-6, atol=1e-7 * np.abs(cal.crlb_refined(problem, amp)).max())
+    with pytest.raises(CalibrationError):
+        cal.estimate_refined(edges, problem.q, g.leg_radius, amp, implementation="quick")
