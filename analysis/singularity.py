@@ -19,13 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from legvision.analysis.stability import WorkspaceBox, sample_reachable_poses, stacked_N_T
+from legvision.analysis.stability import WorkspaceBox, sample_reachable_poses
 from legvision.models.camera import CameraModel
 from legvision.models.errors import ConfigError
 from legvision.models.hexapod import HexapodGeometry, inverse_jacobian_about, inverse_kinematics_batch, within_stroke
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rotvec, rotation_from_rpy, rotvec_from_rotation, skew
-from legvision.models.vision_kinematics import inverse_differential_kinematics
 
 MEASURES = ("D_inv_camera", "D_platform", "N_camera")
 
@@ -34,6 +33,68 @@ def singular_values_extremes(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(s_min, s_max) of each matrix of a batch (..., m, 6), from eigvalsh(J^T J)."""
     ev = np.linalg.eigvalsh(np.swapaxes(J, -1, -2) @ J)
     return np.sqrt(np.clip(ev[..., 0], 0.0, None)), np.sqrt(ev[..., -1])
+
+
+def gram_extremes(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(s_min, s_max) of the matrices J with J^T J = G (..., 6, 6), from eigvalsh(G)."""
+    ev = np.linalg.eigvalsh(G)
+    return np.sqrt(np.clip(ev[..., 0], 0.0, None)), np.sqrt(ev[..., -1])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (..., 3), without np.cross's axis handling (the scans' hot loop)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def camera_leg_map(geometry: HexapodGeometry, camera: CameraModel) -> np.ndarray:
+    """(13, 18): [R_WE (row-major, 9), p_WE (3), 1] -> the leg vectors R_CW (R_WE p_EB_i + p_WE - p_WA_i), eq. (2),
+    in the camera frame, legs major. Eq. (2) is affine in (R_WE, p_WE): one matrix product per batch of poses."""
+    R_CW = camera.X_CW.R
+    M = np.zeros((13, 6, 3))
+    for c in range(3):
+        for j in range(3):
+            M[3 * c + j] += geometry.p_EB[:, j, None] * R_CW[:, c]
+        M[9 + c] += R_CW[:, c]
+    M[12] -= geometry.p_WA @ R_CW.T
+    return M.reshape(13, 18)
+
+
+def camera_leg_directions(leg_map: np.ndarray, R_WE: np.ndarray, p_WE: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (2)-(3) in the camera frame for a batch: q (n, 6) and u_C (n, 6, 3), with `camera_leg_map`."""
+    n = len(p_WE)
+    Z = np.empty((n, 13))
+    Z[:, :9], Z[:, 9:12], Z[:, 12] = R_WE.reshape(n, 9), p_WE, 1.0
+    d = (Z @ leg_map).reshape(n, 6, 3)
+    q = np.sqrt(np.einsum("nki,nki->nk", d, d))
+    return q, d / q[..., None]
+
+
+def d_inv_gram(u_C: np.ndarray, p_CA: np.ndarray) -> np.ndarray:
+    """D_inv^T D_inv (..., 6, 6) of eq. (13): the sum over the legs of r r^T, r = [u_i, A_i x u_i] (sign irrelevant)."""
+    rows = np.concatenate([u_C, _cross(np.broadcast_to(p_CA, u_C.shape), u_C)], axis=-1)
+    return np.einsum("...ka,...kb->...ab", rows, rows)
+
+
+def n_gram_at_convergence(u_C: np.ndarray, p_CA: np.ndarray, q: np.ndarray, legs) -> np.ndarray:
+    """N N^T (..., 6, 6) of the stacked N^T of eq. (29) at convergence (u_di = u_i), from two rows per leg.
+
+    There N_i^T = -[u_i]x M_i^T = (1/q_i)[u_i]x [I, -[B_i]x] (eq. 27, [u]x (I - u u^T) = [u]x), B_i = A_i + q_i u_i, and
+    N_i N_i^T = (1/q_i^2)[I; [B_i]x] (I - u_i u_i^T) [I, -[B_i]x]: the rows (1/q_i)[t, B_i x t] for an orthonormal
+    basis t1, t2 of the plane orthogonal to u_i.
+    """
+    legs = list(legs)
+    u, q = u_C[..., legs, :], q[..., legs]
+    A = np.broadcast_to(p_CA[legs], u.shape)
+    helper = np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    t1 = _cross(u, helper)
+    t1 /= np.sqrt(np.einsum("...i,...i->...", t1, t1))[..., None]
+    t = np.stack([t1, _cross(u, t1)], axis=-2) / q[..., None, None]  # (..., legs, 2, 3)
+    B = (A + q[..., None] * u)[..., None, :]
+    rows = np.concatenate([t, _cross(np.broadcast_to(B, t.shape), t)], axis=-1)
+    rows = rows.reshape(rows.shape[:-3] + (-1, 6))
+    return np.einsum("...ka,...kb->...ab", rows, rows)
 
 
 def shift_twist_reference(J: np.ndarray, p_new_old: np.ndarray) -> np.ndarray:
@@ -87,21 +148,18 @@ def scan_measures(
     seconds = {m: 0.0 for m in measures}
     X_CW = camera.X_CW
     p_CA = X_CW.apply(geometry.p_WA)
+    leg_map = camera_leg_map(geometry, camera)
     for start in range(0, n, chunk):
         sl = slice(start, min(start + chunk, n))
         for m in measures:
             t0 = time.perf_counter()
-            q, u_W, p_WB = inverse_kinematics_batch(geometry, R_WE[sl], p_WE[sl])
             if m == "D_platform":
-                J = inverse_jacobian_about(u_W, p_WB, p_WE[sl][:, None, :])
+                q, u_W, p_WB = inverse_kinematics_batch(geometry, R_WE[sl], p_WE[sl])
+                s_min, s_max = singular_values_extremes(inverse_jacobian_about(u_W, p_WB, p_WE[sl][:, None, :]))
             else:
-                u_C = X_CW.rotate(u_W)
-                A = np.broadcast_to(p_CA, u_C.shape)
-                if m == "D_inv_camera":
-                    J = inverse_differential_kinematics(u_C, A)
-                else:
-                    J = stacked_N_T(u_C, A, q, u_C, legs)
-            s_min, s_max = singular_values_extremes(J)
+                q, u_C = camera_leg_directions(leg_map, R_WE[sl], p_WE[sl])
+                G = d_inv_gram(u_C, p_CA) if m == "D_inv_camera" else n_gram_at_convergence(u_C, p_CA, q, legs)
+                s_min, s_max = gram_extremes(G)
             out[f"{m}_s_min"][sl] = s_min
             out[f"{m}_inverse_condition"][sl] = s_min / s_max
             seconds[m] += time.perf_counter() - t0

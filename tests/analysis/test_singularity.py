@@ -196,3 +196,26 @@ def test_three_leg_servo_has_N_singularities_inside_the_stroke(cfg):
 
     change = np.linalg.norm(directions(1e-4) - directions(0.0), axis=1)
     assert np.all(change[[0, 2, 4]] < 0.1 * change[[1, 3, 5]].min())
+
+
+@pytest.mark.parametrize("legs", [range(6), [0, 2, 5]])
+def test_scan_gram_matrices_are_those_of_eq_13_and_29(cfg, legs):
+    """The scan's shortcuts (eq. 2 as one affine map, two rows per leg for N^T) against the matrices themselves."""
+    from legvision.analysis.stability import stacked_N_T
+    from legvision.models.vision_kinematics import inverse_differential_kinematics
+
+    g, cam = cfg.geometry, cfg.camera
+    rng = np.random.default_rng(4)
+    R = rotation_from_rpy(rng.uniform(-0.3, 0.3, size=(20, 3)))
+    p = g.home_pose().p + rng.uniform(-0.05, 0.05, size=(20, 3))
+    q, u_W, _ = inverse_kinematics_batch(g, R, p)
+    u_C = cam.X_CW.rotate(u_W)
+    q_fast, u_fast = sg.camera_leg_directions(sg.camera_leg_map(g, cam), R, p)
+    np.testing.assert_allclose(q_fast, q, rtol=1e-13)
+    np.testing.assert_allclose(u_fast, u_C, atol=1e-13)
+    p_CA = cam.X_CW.apply(g.p_WA)
+    D = inverse_differential_kinematics(u_C, np.broadcast_to(p_CA, u_C.shape))
+    np.testing.assert_allclose(sg.d_inv_gram(u_C, p_CA), np.swapaxes(D, 1, 2) @ D, rtol=1e-12, atol=1e-12)
+    N_T = stacked_N_T(u_C, np.broadcast_to(p_CA, u_C.shape), q, u_C, legs)
+    want = np.swapaxes(N_T, 1, 2) @ N_T
+    np.testing.assert_allclose(sg.n_gram_at_convergence(u_C, p_CA, q, legs), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
