@@ -127,6 +127,32 @@ def inverse_jacobian_about(u_W: np.ndarray, p_WB: np.ndarray, p_WC: np.ndarray) 
     return np.concatenate([u_W, np.cross(p_WB - p_WC, u_W)], axis=-1)
 
 
+def forward_kinematics_batch(geometry: HexapodGeometry, q: np.ndarray, R_WE: np.ndarray, p_WE: np.ndarray,
+                             tol: float = 1e-12, max_iterations: int = 20, return_legs: bool = False):
+    """Forward kinematics of N leg-length sets q (N, 6) by Newton on eq. (2) from nearby seed poses (N, 3, 3), (N, 3).
+
+    The seeds must be close (e.g. the previous pose of a trajectory): plain Newton steps with the Jacobian of
+    eq. (5) about the platform centre. Returns (R_WE, p_WE), plus `inverse_kinematics_batch` at that pose with
+    return_legs. Raises KinematicsError when some pose does not converge.
+    """
+    R_WE, p_WE = np.array(R_WE, dtype=float), np.array(p_WE, dtype=float)
+    for _ in range(max_iterations):
+        legs = inverse_kinematics_batch(geometry, R_WE, p_WE)
+        q_now, u_W, p_WB = legs
+        r = q_now - q
+        if np.max(np.abs(r)) < tol:
+            return (R_WE, p_WE, legs) if return_legs else (R_WE, p_WE)
+        step = -np.linalg.solve(inverse_jacobian_about(u_W, p_WB, p_WE[:, None, :]), r[..., None])[..., 0]
+        R_WE = rotation_from_rotvec(step[:, 3:]) @ R_WE
+        p_WE = p_WE + step[:, :3]
+    legs = inverse_kinematics_batch(geometry, R_WE, p_WE)
+    residual = float(np.max(np.abs(legs[0] - q)))
+    if residual < 1e-9:
+        return (R_WE, p_WE, legs) if return_legs else (R_WE, p_WE)
+    raise KinematicsError(f"forward kinematics did not converge: residual {residual:.3e} m after {max_iterations} "
+                          "Newton steps (seed too far, or leg lengths not assemblable)")
+
+
 @dataclass(frozen=True)
 class ForwardKinematicsResult:
     """Outcome of `forward_kinematics`: the pose, Newton iterations used and final residual (m)."""
