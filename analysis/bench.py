@@ -1,5 +1,7 @@
 """Benchmarks: the bare plant's real-time factor, the actuation's tracking (docs/plant.md), one control step of the
-closed loop, the rendered camera's render + tracking per frame."""
+closed loop, the rendered camera's render + tracking per frame, and the figures of docs/performance.md (refined
+calibration against its reference implementation, singularity scans, the batched kinematic loop and its agreement
+with the Drake loop)."""
 from __future__ import annotations
 
 import time
@@ -16,8 +18,23 @@ from legvision.diagrams.rendered_camera import add_rendered_leg_camera
 from legvision.models.camera import observe_legs
 from legvision.models.hexapod import forward_kinematics, inverse_kinematics
 from legvision.models.pose import Pose
+from legvision.analysis.batched_loop import simulate_batched_loop
+from legvision.analysis.calibration import (
+    crlb_refined,
+    estimate_linear,
+    estimate_refined,
+    estimate_refined_reference,
+    extremal_configurations,
+    kinematic_edges,
+    partial_mask,
+    rms_point_error_bound,
+)
+from legvision.analysis.campaign import repetition_rng
 from legvision.analysis.image_noise import timing_ms
-from legvision.diagrams.bare_plant import run_bare_plant
+from legvision.analysis.singularity import camera_leg_directions, camera_leg_map, d_inv_gram, pose_grid, scan_measures
+from legvision.analysis.stability import default_box
+from legvision.diagrams.bare_plant import run_bare_plant, run_plant_only
+from legvision.diagrams.closed_loop import simulate_closed_loop
 from legvision.models.pose import pose_between
 from legvision.models.so3 import angle_between, rotation_angle_between, rotation_from_rotvec, rotvec_from_rotation
 from legvision.systems.desired_leg_directions import desired_leg_directions
@@ -180,3 +197,86 @@ def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = 
             "render_plus_track_ms": timing_ms(np.array(render_s) + np.array(track_s)),
             "rendered_image_share_mean": float(np.mean(share)),
             "tracked_edges": len(errors), "angle_error_deg_mean": float(np.degrees(np.mean(errors))) if errors else None}
+
+
+def benchmark_plant_only(cfg, duration: float = 10.0) -> dict:
+    """The MultibodyPlant alone (constant desired state, no Python system) over `duration`: the floor of the bare plant."""
+    wall = run_plant_only(cfg, duration)
+    steps = int(round(duration / cfg.simulation.time_step))
+    return {"wall_time_s": wall, "time_per_step_ms": 1e3 * wall / steps, "real_time_factor": duration / wall}
+
+
+def benchmark_refined_calibration(cfg, reps: int = 5, noise_deg: float = 0.05, seed: int = 0) -> dict:
+    """The refined estimator (analytic sparse Jacobian) against its reference implementation (central differences,
+    the estimator before issue 16) on the same `reps` data sets of the 64 extremal configurations."""
+    problem = extremal_configurations(cfg.geometry, cfg.camera)
+    g, amp = problem.geometry, float(np.deg2rad(noise_deg))
+    visible = partial_mask(problem.visible)
+    seconds = {"fast": 0.0, "reference": 0.0}
+    errors = {"fast": [], "reference": []}
+    difference, iterations = 0.0, []
+    for rep in range(reps):
+        edges = kinematic_edges(problem, amp, repetition_rng(seed, rep))
+        initial = estimate_linear(edges, g.leg_radius, visible)
+        got = {}
+        for name, fn in (("reference", estimate_refined_reference), ("fast", estimate_refined)):
+            t0 = time.perf_counter()
+            got[name] = fn(edges, problem.q, g.leg_radius, amp, initial=initial, p_WA_design=g.p_WA, visible=visible)
+            seconds[name] += time.perf_counter() - t0
+            errors[name].append(got[name].p_CA - problem.p_CA_true)
+        difference = max(difference, float(np.max(np.abs(got["fast"].p_CA - got["reference"].p_CA))))
+        iterations.append(got["fast"].extra["iterations"])
+    bound = {"fast": crlb_refined(problem, amp), "reference": crlb_refined(problem, amp, implementation="reference")}
+    ratio = {name: float(np.sqrt(np.mean(np.sum(np.array(e) ** 2, axis=-1))) / rms_point_error_bound(bound[name]))
+             for name, e in errors.items()}
+    return {"reps": reps, "noise_deg": noise_deg, "reference_ms_per_rep": 1e3 * seconds["reference"] / reps,
+            "fast_ms_per_rep": 1e3 * seconds["fast"] / reps, "speedup": seconds["reference"] / seconds["fast"],
+            "max_estimate_difference_m": difference, "iterations": iterations,
+            "rms_over_crlb_fast": ratio["fast"], "rms_over_crlb_reference": ratio["reference"]}
+
+
+def benchmark_scans(cfg, resolution: int = 7) -> dict:
+    """Poses per second of the D_inv and N^T scans (analysis/singularity.py) over the default box, and of eigvalsh
+    alone on the D_inv Gram matrices (the LAPACK floor of both scans)."""
+    g, cam = cfg.geometry, cfg.camera
+    R, p, _ = pose_grid(default_box(g), resolution)
+    _, _, seconds = scan_measures(g, cam, R, p, measures=("D_inv_camera", "N_camera"), legs=list(cfg.controller.legs))
+    G = d_inv_gram(camera_leg_directions(camera_leg_map(g, cam), R, p)[1], cam.X_CW.apply(g.p_WA))
+    t0 = time.perf_counter()
+    np.linalg.eigvalsh(G)
+    eig = time.perf_counter() - t0
+    return {"poses": len(p), "dinv_poses_per_s": len(p) / seconds["D_inv_camera"],
+            "n_poses_per_s": len(p) / seconds["N_camera"], "eigvalsh_only_poses_per_s": len(p) / eig}
+
+
+def benchmark_batched_loop(cfg, runs: int = 1000, noise_deg: float = 0.05, duration: float | None = None) -> dict:
+    """`runs` runs of the kinematic loop (seeds 0..runs-1) at `noise_deg`, the scenario's duration and camera rate."""
+    c = cfg.with_overrides([("noise", "amplitude_deg", noise_deg)])
+    result = simulate_batched_loop(c, np.arange(runs), duration=duration)
+    final = result.final_position_error_m()
+    return {"runs": runs, "noise_deg": noise_deg, "duration_s": float(result.times[-1]), "samples": len(result.times),
+            "wall_time_s": result.wall_time_s, "runs_per_s": runs / result.wall_time_s,
+            "median_final_position_error_mm": 1e3 * float(np.median(final)),
+            "median_tail_E_sq": float(np.median(result.tail_E_sq()))}
+
+
+def batched_agreement(cfg, seeds: int = 4, noise_deg: float = 0.05, duration: float | None = None) -> dict:
+    """The batched loop against the Drake loop on the same seeds (0..seeds-1, so the same noise draws): per seed the
+    mean E^T E over the last quarter of the run and the final position error, and their largest differences."""
+    c = cfg.with_overrides([("noise", "amplitude_deg", noise_deg)])
+    if duration is not None:
+        c = c.with_overrides([("scenario", "duration", duration)])
+    batched = simulate_batched_loop(c, np.arange(seeds))
+    b_tail, b_final = batched.tail_E_sq(), batched.final_position_error_m()
+    d_tail, d_final = [], []
+    for s in range(seeds):
+        run = simulate_closed_loop(c.with_overrides([("noise", "seed", s)]))
+        d_tail.append(float(np.mean(run.E_sq[-max(1, int(round(0.25 * len(run.E_sq)))):])))  # = tail_E_sq()
+        d_final.append(1e-3 * run.summary["final_position_error_mm"])
+    d_tail, d_final = np.array(d_tail), np.array(d_final)
+    return {"seeds": seeds, "noise_deg": noise_deg, "duration_s": float(batched.times[-1]),
+            "tail_E_sq_drake": d_tail.tolist(), "tail_E_sq_batched": b_tail.tolist(),
+            "tail_E_sq_max_rel_diff": float(np.max(np.abs(b_tail / d_tail - 1.0))),
+            "final_position_error_drake_mm": (1e3 * d_final).tolist(),
+            "final_position_error_batched_mm": (1e3 * b_final).tolist(),
+            "final_position_error_max_diff_um": float(1e6 * np.max(np.abs(b_final - d_final)))}

@@ -9,7 +9,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from legvision.diagrams.plant import add_actuated_hexapod
+from legvision.diagrams.plant import add_actuated_hexapod, build_hexapod_plant
 from legvision.models.pose import Pose
 from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED
 
@@ -67,3 +67,19 @@ def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: 
         sample()
     return PlantRun(np.array(rows["t"]), np.array(rows["q"]), np.array(rows["target"]),
                     np.array(rows["violation"]), rows["pose"], wall, dt)
+
+
+def run_plant_only(cfg, duration: float = 1.0) -> float:
+    """Wall time (s) of one AdvanceTo(duration) of the MultibodyPlant alone holding the home pose: the PD desired
+    state [q_home, 0] from a ConstantVectorSource, no Python system in the diagram (what `run_bare_plant` costs
+    without its actuation)."""
+    builder = DiagramBuilder()
+    plant, _, parts = build_hexapod_plant(builder, cfg)
+    q_home = np.array([j.get_default_translation() for j in parts["prismatic_joints"]])
+    source = builder.AddSystem(ConstantVectorSource(np.concatenate([q_home, np.zeros(6)])))
+    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
+    simulator = Simulator(builder.Build())
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    return time.perf_counter() - start
