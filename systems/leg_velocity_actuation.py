@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.multibody.tree import PdControllerGains
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import DiscreteTimeIntegrator, Gain, MatrixGain, Multiplexer, Saturation
 
 from legvision.models.hexapod import HexapodGeometry
 
@@ -48,43 +49,77 @@ def speed_limited(q_dot: np.ndarray, max_speed: float) -> np.ndarray:
     return q_dot if largest <= max_speed else q_dot * (max_speed / largest)
 
 
-class LegVelocityActuation(LeafSystem):
+class LegSpeedLimit(LeafSystem):
+    """`speed_limited` of the command as an output: input `leg_velocity_command` (6), output `limited_command` (6).
+
+    Drake caches the output until the input changes, so it is computed once per command (the controller's
+    update), not at every plant step.
+    """
+
+    def __init__(self, max_speed: float):
+        super().__init__()
+        self.max_speed = float(max_speed)
+        self._command = self.DeclareVectorInputPort("leg_velocity_command", 6)
+        self.DeclareVectorOutputPort("limited_command", 6, self._calc, prerequisites_of_calc={self._command.ticket()})
+
+    def _calc(self, context, output: BasicVector):
+        output.SetFromVector(speed_limited(self._command.Eval(context), self.max_speed))
+
+
+class LegVelocityActuation(Diagram):
     """Limit the speed of q_dot (6, m/s), integrate it into the clamped target, output the PD desired state (12).
 
-    Ports: input `leg_velocity_command` (6); output `desired_state` (12 = [q_d, v_d]).
-    Discrete state: q_target (6), updated every `time_step` s. `max_speed` = inf: no limit.
+    Ports: input `leg_velocity_command` (6); output `desired_state` (12 = [q_d, v_d]). State: q_target (6), a
+    DiscreteTimeIntegrator updated every `time_step` s. `max_speed` = inf: no limit. Everything that runs at the
+    plant's step is a Drake primitive (C++):
+
+        command -> LegSpeedLimit -> v --+--> [I, dt I] [q_target; v] -> Saturation(q_min, q_max) -> q_d
+        q_target (integrator) ----------+    (q_d - q_target) / dt = v_d -> integrator input, and [q_d, v_d] out
+
+    so q_target <- q_target + dt v_d = clamp(q_target + dt v), as in `clamped_step`.
     """
 
     def __init__(self, geometry: HexapodGeometry, time_step: float, max_speed: float = DEFAULT_MAX_LEG_SPEED):
         super().__init__()
         if not max_speed > 0:
             raise ValueError(f"max_speed must be positive, got {max_speed} m/s")
-        self._dt, self.max_speed = float(time_step), float(max_speed)
-        self._q_min, self._q_max = float(geometry.stroke_min), float(geometry.stroke_max)
-        self._state = self.DeclareDiscreteState(np.full(6, self._q_min))
-        self._command = self.DeclareVectorInputPort("leg_velocity_command", 6)
-        self.DeclareVectorOutputPort("desired_state", 12, self._calc_desired_state)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
-
-    def _step(self, context):
-        q = context.get_discrete_state(self._state).get_value()
-        q_dot = speed_limited(self._command.Eval(context), self.max_speed)
-        return clamped_step(q, q_dot, self._dt, self._q_min, self._q_max)
-
-    def _calc_desired_state(self, context, output: BasicVector):
-        q_d, v_d = self._step(context)
-        output.SetFromVector(np.concatenate([q_d, v_d]))
-
-    def _update(self, context, discrete_state):
-        discrete_state.get_mutable_vector(self._state).SetFromVector(self._step(context)[0])
+        dt = float(time_step)
+        self._dt, self.max_speed = dt, float(max_speed)
+        eye = np.eye(6)
+        builder = DiagramBuilder()
+        limit = builder.AddNamedSystem("speed_limit", LegSpeedLimit(max_speed))
+        self._integrator = builder.AddNamedSystem("target", DiscreteTimeIntegrator(6, dt))
+        stack = builder.AddNamedSystem("target_and_speed", Multiplexer([6, 6]))
+        ahead = builder.AddNamedSystem("one_step_ahead", MatrixGain(np.hstack([eye, dt * eye])))
+        clamp = builder.AddNamedSystem("stroke", Saturation(np.full(6, float(geometry.stroke_min)),
+                                                            np.full(6, float(geometry.stroke_max))))
+        step = builder.AddNamedSystem("step_and_target", Multiplexer([6, 6]))
+        change = builder.AddNamedSystem("target_change", MatrixGain(np.hstack([eye, -eye])))  # q_d - q_target, exact
+        rate = builder.AddNamedSystem("effective_rate", Gain(1.0 / dt, 6))
+        desired = builder.AddNamedSystem("desired_state", Multiplexer([6, 6]))
+        builder.Connect(limit.get_output_port(), stack.get_input_port(1))
+        builder.Connect(self._integrator.get_output_port(), stack.get_input_port(0))
+        builder.Connect(stack.get_output_port(), ahead.get_input_port())
+        builder.Connect(ahead.get_output_port(), clamp.get_input_port())
+        builder.Connect(clamp.get_output_port(), step.get_input_port(0))
+        builder.Connect(self._integrator.get_output_port(), step.get_input_port(1))
+        builder.Connect(step.get_output_port(), change.get_input_port())
+        builder.Connect(change.get_output_port(), rate.get_input_port())
+        builder.Connect(rate.get_output_port(), self._integrator.get_input_port())
+        builder.Connect(clamp.get_output_port(), desired.get_input_port(0))
+        builder.Connect(rate.get_output_port(), desired.get_input_port(1))
+        builder.ExportInput(limit.get_input_port(), "leg_velocity_command")
+        builder.ExportOutput(desired.get_output_port(), "desired_state")
+        builder.BuildInto(self)
+        self.set_target(self.CreateDefaultContext(), np.full(6, float(geometry.stroke_min)))  # checks the wiring
 
     def set_target(self, context, q: np.ndarray) -> None:
-        """Set the integrated target (e.g. to the initial leg lengths from IK)."""
-        context.get_mutable_discrete_state(self._state).SetFromVector(np.asarray(q, dtype=float))
+        """Set the integrated target (e.g. to the initial leg lengths from IK); context: this diagram's."""
+        self._integrator.set_integral_value(self.GetMutableSubsystemContext(self._integrator, context), np.asarray(q, dtype=float))
 
     def target(self, context) -> np.ndarray:
-        """The integrated, clamped target q_target (6, m)."""
-        return context.get_discrete_state(self._state).get_value().copy()
+        """The integrated, clamped target q_target (6, m); context: this diagram's."""
+        return self.GetSubsystemContext(self._integrator, context).get_discrete_state_vector().CopyToVector()
 
 
 def set_pd_gains(actuators, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD) -> None:

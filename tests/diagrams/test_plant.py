@@ -11,7 +11,12 @@ pytest.importorskip("pydrake")
 from pydrake.geometry import Role  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 
-from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED, clamped_step, speed_limited  # noqa: E402
+from legvision.systems.leg_velocity_actuation import (  # noqa: E402
+    DEFAULT_MAX_LEG_SPEED,
+    LegVelocityActuation,
+    clamped_step,
+    speed_limited,
+)
 from legvision.diagrams.plant import (  # noqa: E402
     TUBE_LENGTH,
     add_actuated_hexapod,
@@ -74,6 +79,23 @@ def test_speed_limit_scales_all_legs_together():
     assert np.max(np.abs(limited)) == pytest.approx(0.08)
     np.testing.assert_allclose(limited * np.linalg.norm(v) / np.linalg.norm(limited), v)  # same direction
     np.testing.assert_array_equal(speed_limited(0.5 * v, 0.08), 0.5 * v)  # within the limit: unchanged
+
+
+def test_actuation_diagram_steps_as_clamped_step_of_the_limited_command(cfg):
+    """The Drake-primitive actuation: output [q_d, v_d] and the next target are clamped_step(q, speed_limited(v))."""
+    g = cfg.geometry
+    actuation = LegVelocityActuation(g, 0.005)
+    context = actuation.CreateDefaultContext()
+    q = np.array([0.346, 0.484, 0.40, 0.3452, 0.4848, 0.41])
+    for v in (np.array([-0.05, 0.06, 0.02, -0.02, 0.02, -0.02]), np.array([0.3, -0.1, 0.0, 0.05, 0.0, 0.0])):
+        actuation.set_target(context, q)
+        actuation.get_input_port().FixValue(context, v)
+        q_next, rate = clamped_step(q, speed_limited(v, DEFAULT_MAX_LEG_SPEED), 0.005, g.stroke_min, g.stroke_max)
+        np.testing.assert_allclose(actuation.get_output_port().Eval(context), np.concatenate([q_next, rate]), rtol=0, atol=1e-14)
+        update = actuation.EvalUniquePeriodicDiscreteUpdate(context)
+        np.testing.assert_allclose(update.get_vector().CopyToVector(), q_next, rtol=0, atol=1e-15)
+    assert np.abs(rate).max() == pytest.approx(DEFAULT_MAX_LEG_SPEED) and q_next[0] > q[0]  # limited, not clamped
+    np.testing.assert_allclose(actuation.target(context), q)
 
 
 def test_fast_command_is_limited_and_keeps_the_loops_closed(cfg):
