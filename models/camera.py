@@ -16,6 +16,7 @@ from legvision.models.hexapod import HexapodGeometry, inverse_kinematics
 from legvision.models.lines import cylinder_edges, plucker_from_point_direction
 from legvision.models.occlusion import DEFAULT_MIN_VISIBLE_FRACTION, edge_visible_fractions
 from legvision.models.pose import Pose
+from legvision.models.so3 import cross, norm
 
 # A cylinder's axis must pass this many radii from the optical centre to be measured (eq. 15-16).
 MIN_AXIS_DISTANCE_FACTOR = 1.5
@@ -105,7 +106,7 @@ def segments_visible(camera: CameraModel, start_C: np.ndarray, end_C: np.ndarray
     axis distance h approaches R).
     """
     d = end_C - start_C
-    h = np.linalg.norm(np.cross(start_C, d), axis=-1) / np.linalg.norm(d, axis=-1)
+    h = norm(cross(start_C, d)) / norm(d)
     ok = h > min_axis_distance_factor * radius
     return ok & camera.in_image(camera.project(start_C)) & camera.in_image(camera.project(end_C))
 

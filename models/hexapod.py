@@ -11,7 +11,7 @@ import numpy as np
 
 from legvision.models.errors import KinematicsError
 from legvision.models.pose import Pose
-from legvision.models.so3 import rotation_from_rotvec
+from legvision.models.so3 import cross, rotation_from_rotvec
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,7 @@ def within_stroke(geometry: HexapodGeometry, q: np.ndarray, tol: float = 1e-9) -
 
 def inverse_jacobian_about(u_W: np.ndarray, p_WB: np.ndarray, p_WC: np.ndarray) -> np.ndarray:
     """Eq. (5)/(10): rows [u_i^T, ((B_i - C) x u_i)^T], q_dot = D (v_C, omega) for a platform twist about C."""
-    return np.concatenate([u_W, np.cross(p_WB - p_WC, u_W)], axis=-1)
+    return np.concatenate([u_W, cross(p_WB - p_WC, u_W)], axis=-1)
 
 
 def forward_kinematics_batch(geometry: HexapodGeometry, q: np.ndarray, R_WE: np.ndarray, p_WE: np.ndarray,

@@ -12,14 +12,15 @@ from __future__ import annotations
 import numpy as np
 
 from legvision.models.errors import VisibilityError
+from legvision.models.so3 import cross, norm
 
 
 def plucker_from_point_direction(p: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(u, h_dir, h) of the line through p with direction u: h h_dir = p x u (eq. 4)."""
     u = np.asarray(u, dtype=float)
-    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
-    m = np.cross(np.asarray(p, dtype=float), u)
-    h = np.linalg.norm(m, axis=-1)
+    u = u / norm(u, keepdims=True)
+    m = cross(p, u)
+    h = norm(m)
     if np.any(h < 1e-12):
         raise VisibilityError("a line passes through the reference point: its h_dir is undefined")
     return u, m / h[..., None], h
@@ -36,7 +37,7 @@ def cylinder_edges(u: np.ndarray, h_dir: np.ndarray, h: np.ndarray, radius: floa
         raise VisibilityError("the optical centre lies inside a leg cylinder")
     cos = np.sqrt(h**2 - radius**2) / h
     sin = radius / h
-    side = np.cross(u, h_dir)
+    side = cross(u, h_dir)
     e1 = -cos * h_dir - sin * side
     e2 = cos * h_dir - sin * side
     return e1, e2
@@ -49,8 +50,8 @@ def direction_from_edges(e1: np.ndarray, e2: np.ndarray, sign_reference: np.ndar
     legs: a vector pointing roughly from A_i towards B_i), which makes the result independent
     of the order and orientation in which the edges were detected.
     """
-    c = np.cross(e1, e2)
-    n = np.linalg.norm(c, axis=-1, keepdims=True)
+    c = cross(e1, e2)
+    n = norm(c, keepdims=True)
     u = c / np.where(n > 0, n, 1.0)
     if sign_reference is not None:
         s = np.sign(np.sum(u * sign_reference, axis=-1, keepdims=True))
@@ -70,16 +71,16 @@ def axis_from_edges(e1: np.ndarray, e2: np.ndarray, radius: float, sign_referenc
     flip = np.sum(u * u_raw, axis=-1, keepdims=True)
     diff = e2 - e1
     summ = e1 + e2
-    cos = 0.5 * np.linalg.norm(diff, axis=-1)
-    sin = 0.5 * np.linalg.norm(summ, axis=-1)
-    h_dir = diff / np.linalg.norm(diff, axis=-1, keepdims=True)
+    cos = 0.5 * norm(diff)
+    sin = 0.5 * norm(summ)
+    h_dir = diff / norm(diff, keepdims=True)
     # Re-orthogonalize h_dir against u (noise makes them slightly non-orthogonal).
     h_dir = h_dir - np.sum(h_dir * u_raw, axis=-1, keepdims=True) * u_raw
-    h_dir = h_dir / np.linalg.norm(h_dir, axis=-1, keepdims=True)
+    h_dir = h_dir / norm(h_dir, keepdims=True)
     h = radius / np.maximum(sin, 1e-15) * np.sqrt(np.maximum(cos**2 + sin**2, 1e-30))
     return u, flip * h_dir, h
 
 
 def closest_point_to_origin(u: np.ndarray, h_dir: np.ndarray, h: np.ndarray) -> np.ndarray:
     """The point of the line (u, h_dir, h) nearest the reference point: u x (h h_dir)."""
-    return np.cross(u, np.asarray(h)[..., None] * h_dir)
+    return cross(u, np.asarray(h)[..., None] * h_dir)

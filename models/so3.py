@@ -4,6 +4,22 @@ from __future__ import annotations
 import numpy as np
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (..., 3), broadcasting: np.cross's arithmetic (the same bits) without its axis handling,
+    which dominates on the small arrays of the control loop."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """Euclidean norm over the last axis: np.linalg.norm(v, axis=-1)'s arithmetic (the same bits), less overhead."""
+    v = np.asarray(v, dtype=float)
+    return np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=keepdims))
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """[v]x, the matrix with skew(v) @ w == cross(v, w); works on (..., 3)."""
     v = np.asarray(v, dtype=float)

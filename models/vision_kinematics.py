@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from legvision.models.errors import KinematicsError
-from legvision.models.so3 import skew
+from legvision.models.so3 import cross, skew
 
 
 def inverse_differential_kinematics(u_C: np.ndarray, p_CA: np.ndarray) -> np.ndarray:
@@ -18,7 +18,7 @@ def inverse_differential_kinematics(u_C: np.ndarray, p_CA: np.ndarray) -> np.nda
 
     Depends only on the leg directions u_i and the attachment points A_i. Shape (..., n, 6).
     """
-    return -np.concatenate([u_C, np.cross(p_CA, u_C)], axis=-1)
+    return -np.concatenate([u_C, cross(p_CA, u_C)], axis=-1)
 
 
 def interaction_matrices_M(u_C: np.ndarray, p_CA: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -46,7 +46,7 @@ def stack_rows(blocks: np.ndarray) -> np.ndarray:
 
 def leg_errors(u_C: np.ndarray, u_desired_C: np.ndarray) -> np.ndarray:
     """Eq. (20): e_i = u_i x u_di (geodesic error). Shape (..., n, 3)."""
-    return np.cross(u_C, u_desired_C)
+    return cross(u_C, u_desired_C)
 
 
 def target_error_rate(u_C: np.ndarray, u_desired_rate_C: np.ndarray) -> np.ndarray:
