@@ -4,8 +4,9 @@ The scheduler and two single-thread workers run as separate processes on 127.0.0
 stopped here by PID; `legvision calibrate` is the subject, in a subprocess. A lost worker's tasks are
 recomputed by the other one and the results equal a local run's; a lost scheduler ends the run with
 one line and exit 4, and a rerun resumes to the same results. The campaign starts on one worker and a
-second joins later (data scattered at the start lived on the first only, and was lost with it). LEGVISION_DASK_REPS (default 16) sets the
-repetitions (docs/cli_robustness.md reports a run with 40).
+second joins later (data scattered at the start lived on the first only, and was lost with it). LEGVISION_DASK_REPS (default 200) sets the
+repetitions (docs/cli_robustness.md reports a run with 40 of the former 0.5 s refined repetitions; since issue 16 a refined
+repetition takes ~25 ms, so the campaign needs ~10x more of them to outlast a worker's start).
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ import pytest
 from legvision.analysis.campaign import _scheduler_identity
 
 PY = sys.executable
-REPS = int(os.environ.get("LEGVISION_DASK_REPS", "16"))
+REPS = int(os.environ.get("LEGVISION_DASK_REPS", "200"))
 NOISE = "0.1"
 
 
