@@ -38,23 +38,24 @@ def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: 
 
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg, max_leg_speed=max_leg_speed)
-    source = builder.AddSystem(ConstantVectorSource(np.asarray(leg_velocity, dtype=float).reshape(6)))
-    builder.Connect(source.get_output_port(), hexapod.command_input)
+    command = builder.ExportInput(hexapod.command_input, "leg_velocity_command")
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
+    # A fixed input value, not a ConstantVectorSource: a source's output depends on time, which would make the
+    # actuation's cached speed limit recompute at every step.
+    diagram.get_input_port(command).FixValue(context, np.asarray(leg_velocity, dtype=float).reshape(6))
     hexapod.set_initial_pose(context, X_WE0 if X_WE0 is not None else cfg.geometry.home_pose())
     simulator.Initialize()
     dt = cfg.simulation.time_step
     period = dt if sample_period is None else min(float(sample_period), duration)
     n = max(1, int(round(duration / period)))
-    actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
     rows = {"t": [], "q": [], "target": [], "violation": [], "pose": []}
 
     def sample():
         rows["t"].append(context.get_time())
         rows["q"].append(hexapod.leg_lengths(context))
-        rows["target"].append(hexapod.actuation.target(actuation_context))
+        rows["target"].append(hexapod.actuation.target(context))
         rows["violation"].append(hexapod.constraint_violation(context))
         rows["pose"].append(hexapod.platform_pose(context))
 

@@ -378,7 +378,6 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
         if rendered is not None:
             rendered.initialize(context, start)
     port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in loop.logged.items()}
-    actuation_context = hexapod.actuation.GetMyContextFromRoot(context)
     period = 1.0 / loop.rate_hz
     n = int(np.floor(duration / period + 1e-9)) + 1
     rows = {name: np.empty((n, port.size())) for name, port in loop.logged.items()}
@@ -392,7 +391,8 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
     wall, cpu, diverged = 0.0, 0.0, None
     bar = progress_bar(n, "simulate", progress, unit="sample")
     for k in range(n):
-        start_wall, start_cpu = time.perf_counter(), time.process_time()
+        start_cpu = time.process_time()  # before the wall clock: process_time itself is not the simulation's time
+        start_wall = time.perf_counter()
         # Read just after the controller's update of sample k (it happens loop.latency_s after).
         simulator.AdvanceTo(times[k] + 2 * loop.latency_s)
         wall += time.perf_counter() - start_wall
@@ -401,7 +401,7 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
             rows[name][k] = port.Eval(port_contexts[name])
         poses.append(hexapod.platform_pose(context))
         rows["constraint_violation"][k] = hexapod.constraint_violation(context)
-        rows["actuation_tracking_error"][k] = np.max(np.abs(hexapod.actuation.target(actuation_context) - rows["leg_lengths"][k]))
+        rows["actuation_tracking_error"][k] = np.max(np.abs(hexapod.actuation.target(context) - rows["leg_lengths"][k]))
         diverged = divergence(hexapod.geometry, poses[-1], rows["leg_lengths"][k], rows["constraint_violation"][k])
         if diverged is not None:
             n = k + 1

@@ -19,7 +19,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ApplyMultibodyPlantConfig
 from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UnitInertia, UniversalJoint
+from pydrake.systems.primitives import MatrixGain
 
+from legvision.diagrams.actuation import add_leg_velocity_actuation
 from legvision.models.errors import KinematicsError
 from legvision.models.hexapod import HexapodGeometry, inverse_kinematics, within_stroke
 from legvision.models.occlusion import (
@@ -35,13 +37,7 @@ from legvision.models.occlusion import (
 )
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rotvec
-from legvision.systems.leg_encoders import LegEncoders
-from legvision.systems.leg_velocity_actuation import (
-    DEFAULT_KD,
-    DEFAULT_KP,
-    LegVelocityActuation,
-    set_pd_gains,
-)
+from legvision.systems.leg_velocity_actuation import DEFAULT_KD, DEFAULT_KP, set_pd_gains
 
 # Visual layout (m, in models/occlusion.py: the geometric camera's occlusion model uses the same
 # shapes) and colours (RGBA). The observed cylinder is the tube: radius leg_radius,
@@ -123,7 +119,7 @@ class ActuatedHexapod:
         platform = self.plant.get_body(self.platform_body_index)
         self.plant.SetFreeBodyPose(context, platform, X_WE.to_drake())
         self.plant.SetFreeBodySpatialVelocity(context, platform, SpatialVelocity(np.zeros(3), np.zeros(3)))
-        self.actuation.set_target(self.actuation.GetMyMutableContextFromRoot(root_context), q)
+        self.actuation.set_target(root_context, q)
         return q
 
     def platform_pose(self, root_context) -> Pose:
@@ -224,6 +220,14 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
     return plant, scene_graph, parts
 
 
+def leg_encoders(plant, prismatic_joints) -> MatrixGain:
+    """The joint sensors (eq. 2): the six prismatic positions selected from the plant state by a MatrixGain (C++, so
+    nothing in Python at the plant's step)."""
+    selection = np.zeros((6, plant.num_multibody_states()))
+    selection[np.arange(6), [j.position_start() for j in prismatic_joints]] = 1.0
+    return MatrixGain(selection)
+
+
 def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD,
                          max_leg_speed: float | None = None) -> ActuatedHexapod:
     """Plant + scene graph + leg encoders + leg velocity actuation, wired in `builder`.
@@ -235,19 +239,18 @@ def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAU
     `set_initial_pose(root_context, X_WE)` once the diagram context exists.
     """
     plant, scene_graph, parts = build_hexapod_plant(builder, cfg, kp, kd)
-    actuation = builder.AddNamedSystem("leg_velocity_actuation",
-                                       LegVelocityActuation(cfg.geometry, cfg.simulation.time_step,
-                                                            cfg.robot.max_leg_speed if max_leg_speed is None else max_leg_speed))
-    builder.Connect(actuation.GetOutputPort("desired_state"), plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
-    encoders = builder.AddNamedSystem("leg_encoders", LegEncoders(plant, parts["prismatic_joints"]))
+    actuation = add_leg_velocity_actuation(builder, cfg.geometry, cfg.simulation.time_step,
+                                           cfg.robot.max_leg_speed if max_leg_speed is None else max_leg_speed)
+    builder.Connect(actuation.desired_state_output, plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
+    encoders = builder.AddNamedSystem("leg_encoders", leg_encoders(plant, parts["prismatic_joints"]))
     builder.Connect(plant.get_state_output_port(), encoders.get_input_port(0))
     return ActuatedHexapod(
         geometry=cfg.geometry,
         plant=plant,
         scene_graph=scene_graph,
         platform_body_index=parts["platform"].index(),
-        command_input=actuation.GetInputPort("leg_velocity_command"),
-        leg_lengths_output=encoders.GetOutputPort("leg_lengths"),
+        command_input=actuation.command_input,
+        leg_lengths_output=encoders.get_output_port(),
         body_poses_output=plant.get_body_poses_output_port(),
         actuation=actuation,
         encoders=encoders,

@@ -11,12 +11,8 @@ pytest.importorskip("pydrake")
 from pydrake.geometry import Role  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 
-from legvision.systems.leg_velocity_actuation import (  # noqa: E402
-    DEFAULT_MAX_LEG_SPEED,
-    LegVelocityActuation,
-    clamped_step,
-    speed_limited,
-)
+from legvision.diagrams.actuation import add_leg_velocity_actuation  # noqa: E402
+from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED, clamped_step, speed_limited  # noqa: E402
 from legvision.diagrams.plant import (  # noqa: E402
     TUBE_LENGTH,
     add_actuated_hexapod,
@@ -84,15 +80,19 @@ def test_speed_limit_scales_all_legs_together():
 def test_actuation_diagram_steps_as_clamped_step_of_the_limited_command(cfg):
     """The Drake-primitive actuation: output [q_d, v_d] and the next target are clamped_step(q, speed_limited(v))."""
     g = cfg.geometry
-    actuation = LegVelocityActuation(g, 0.005)
-    context = actuation.CreateDefaultContext()
+    builder = DiagramBuilder()
+    actuation = add_leg_velocity_actuation(builder, g, 0.005)
+    command = builder.ExportInput(actuation.command_input, "command")
+    desired = builder.ExportOutput(actuation.desired_state_output, "desired_state")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
     q = np.array([0.346, 0.484, 0.40, 0.3452, 0.4848, 0.41])
     for v in (np.array([-0.05, 0.06, 0.02, -0.02, 0.02, -0.02]), np.array([0.3, -0.1, 0.0, 0.05, 0.0, 0.0])):
         actuation.set_target(context, q)
-        actuation.get_input_port().FixValue(context, v)
+        diagram.get_input_port(command).FixValue(context, v)
         q_next, rate = clamped_step(q, speed_limited(v, DEFAULT_MAX_LEG_SPEED), 0.005, g.stroke_min, g.stroke_max)
-        np.testing.assert_allclose(actuation.get_output_port().Eval(context), np.concatenate([q_next, rate]), rtol=0, atol=1e-14)
-        update = actuation.EvalUniquePeriodicDiscreteUpdate(context)
+        np.testing.assert_allclose(diagram.get_output_port(desired).Eval(context), np.concatenate([q_next, rate]), rtol=0, atol=1e-14)
+        update = diagram.EvalUniquePeriodicDiscreteUpdate(context)
         np.testing.assert_allclose(update.get_vector().CopyToVector(), q_next, rtol=0, atol=1e-15)
     assert np.abs(rate).max() == pytest.approx(DEFAULT_MAX_LEG_SPEED) and q_next[0] > q[0]  # limited, not clamped
     np.testing.assert_allclose(actuation.target(context), q)
@@ -120,8 +120,8 @@ def test_ports_and_sizes(built):
     assert plant.is_finalized() and plant.time_step() > 0
     assert plant.get_body(hexapod.platform_body_index).name() == "platform"
     assert plant.num_positions() == 6 * 3 + 7 and plant.num_actuators() == 6
-    assert hexapod.command_input.size() == 6 and hexapod.command_input.get_name() == "leg_velocity_command"
-    assert hexapod.leg_lengths_output.size() == 6 and hexapod.leg_lengths_output.get_name() == "leg_lengths"
+    assert hexapod.command_input.size() == 6  # the speed limit's input (a SymbolicVectorSystem: port u0)
+    assert hexapod.leg_lengths_output.size() == 6  # the encoders' MatrixGain (port y0); values checked below
     assert hexapod.body_poses_output.get_name() == plant.get_body_poses_output_port().get_name()
     mass = plant.get_body(hexapod.platform_body_index).default_mass()
     assert mass == pytest.approx(2.0)
@@ -147,7 +147,7 @@ def test_initial_state_is_consistent_with_ik(cfg, built, which):
     encoder_context = hexapod.encoders.GetMyContextFromRoot(context)
     np.testing.assert_allclose(hexapod.leg_lengths_output.Eval(encoder_context), q_ik, atol=1e-12)
     assert hexapod.constraint_violation(context) < 1e-12
-    np.testing.assert_allclose(hexapod.actuation.target(hexapod.actuation.GetMyContextFromRoot(context)), q_ik)
+    np.testing.assert_allclose(hexapod.actuation.target(context), q_ik)
     # Each tube's axis (its body z) points from A_i along u_i.
     plant_context = hexapod.plant.GetMyContextFromRoot(context)
     for i in range(6):
