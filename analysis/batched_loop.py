@@ -35,7 +35,6 @@ from legvision.models.so3 import skew
 from legvision.models.vision_kinematics import adaptive_gain
 from legvision.systems.leg_direction_estimator import MIN_EDGE_CROSS
 from legvision.systems.leg_servo_controller import check_leg_selection
-from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED
 
 SINGULAR_RCOND = 1e-9  # models.vision_kinematics.servo_twist: N^T is rank-deficient below this s_min / s_max
 
@@ -178,12 +177,13 @@ def _gain_array(schedule):
 
 
 def simulate_batched_loop(cfg, seeds, p_CA_estimates=None, goals=None, duration: float | None = None,
-                          max_leg_speed: float = DEFAULT_MAX_LEG_SPEED) -> BatchedLoopResult:
+                          max_leg_speed: float | None = None) -> BatchedLoopResult:
     """R runs of the kinematic loop (module docstring) from the Section VI-B start, all at once.
 
     seeds (R,): each run's camera noise seed (the LegCamera's `seed`); p_CA_estimates (R, 6, 3) the ^cA_i
     each run's controller uses (default: the true ones); goals: R Pose (default cfg.goal_pose());
-    duration: default cfg.scenario.duration. Noise amplitude, gain, legs, joint sensors and rate from cfg.
+    duration: default cfg.scenario.duration; max_leg_speed: default cfg.robot.max_leg_speed (the drive's). Noise
+    amplitude, gain, legs, joint sensors and rate from cfg.
     """
     g, cam = cfg.geometry, cfg.camera
     if cam.model_occlusions:
@@ -193,6 +193,7 @@ def simulate_batched_loop(cfg, seeds, p_CA_estimates=None, goals=None, duration:
     if runs < 1:
         raise ConfigError("the batched loop needs at least one run (seed)")
     duration = float(cfg.scenario.duration if duration is None else duration)
+    max_leg_speed = float(cfg.robot.max_leg_speed if max_leg_speed is None else max_leg_speed)
     T, dt = 1.0 / cfg.camera_settings.rate_hz, cfg.simulation.time_step
     steps = int(round(T / dt))
     if steps < 2 or abs(steps * dt - T) > 1e-9 * T:
