@@ -29,6 +29,7 @@ COMMANDS = [
     ("compare", "legvision.cli.compare"),
     ("intrinsics", "legvision.cli.intrinsics"),
     ("track", "legvision.cli.track"),
+    ("study", "legvision.cli.study"),
 ]
 
 
