@@ -10,7 +10,7 @@ DESCRIPTION = (
     "noise model gives for our camera (the paper: 0.05 deg is +-1 pixel). Writes DIR/NAME.json, NAME.md and a figure."
 )
 STUDIES = ("tails", "pixel-claim")
-QUICK = {"gains_times_period": [0.02, 0.05, 0.1], "noises_deg": [0.01, 0.05, 0.1], "reps": 20, "duration": 6.0}
+QUICK = {"gains_times_period": [0.05, 0.1, 0.2], "noises_deg": [0.01, 0.05, 0.1], "reps": 20, "duration": 6.0}
 FULL = {"gains_times_period": [0.01, 0.02, 0.05, 0.1, 0.2, 0.5], "noises_deg": [0.01, 0.02, 0.05, 0.1], "reps": 50,
         "duration": None}
 
@@ -70,7 +70,8 @@ def run(args) -> int:
         return 0
 
     grid = QUICK if args.quick else FULL
-    gains = _list(args.gains_times_period, "--gains-times-period") or grid["gains_times_period"]
+    gains = _list(args.gains_times_period, "--gains-times-period")
+    gains = grid["gains_times_period"] if gains is None else gains
     noises = _list(args.noise_deg, "--noise-deg")
     noises = grid["noises_deg"] if noises is None else noises
     reps = grid["reps"] if args.reps is None else args.reps
