@@ -51,8 +51,8 @@ def _alive(pid: int) -> bool:
 
 
 def _big_linear_campaign(out: Path) -> subprocess.Popen:
-    """A linear campaign large enough to run on the process pool (more than 20 000 repetitions)."""
-    proc = subprocess.Popen([PY, "-m", "legvision.cli.main", "calibrate", "--reps", "30000", "--workers", "2", "--quiet",
+    """A linear campaign large enough to run on the process pool (3 million repetitions: an idle machine finishes 30 000 linear ones before the signal arrives)."""
+    proc = subprocess.Popen([PY, "-m", "legvision.cli.main", "calibrate", "--reps", "3000000", "--workers", "2", "--quiet",
                              "--noise-deg", "0.05", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     deadline = time.monotonic() + 240
@@ -74,7 +74,7 @@ def test_ctrl_c_stops_a_big_pool_campaign_in_one_line_keeping_its_chunks(tmp_pat
     time.sleep(0.5)
     assert not any(_alive(w) for w in workers)
     kept = len(list((tmp_path / "o" / "reps").glob("rep_*.json")))
-    assert 1 <= kept < 30000
+    assert 1 <= kept < 3000000
 
 
 def test_no_pool_worker_outlives_a_killed_campaign(tmp_path):
