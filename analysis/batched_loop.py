@@ -16,6 +16,12 @@ multibody plant replaced by its kinematics:
   step dt after that, so the command of sample k drives the whole period: q_{k+1} = q_k + T q_dot_k
   (T = camera period, a multiple of dt), as in the Drake diagram.
 
+`LoopPerturbation` (error-sources study, docs/studies.md) makes the loop see what its controller does not know:
+encoder offsets on the q_i of eq. (27), a camera that images the legs through other intrinsics or from another
+pose than cfg.camera (moved after calibration), an uncompensated radial distortion. The legs are imaged by the
+real camera, the noise of Section VI-A rotates those edges, and the controller reads the image lines through the
+nominal camera (`perceived_edges`).
+
 What is left out is the multibody dynamics: the PD tracking lag of the legs (~1e-7 m at 2 cm/s), the
 ball constraints' compliance and the platform's sag under gravity (docs/plant.md). docs/performance.md
 gives the measured agreement with the Drake loop and where the dynamics matter.
@@ -28,15 +34,64 @@ from dataclasses import dataclass
 import numpy as np
 
 from legvision.diagrams.closed_loop import scenario_poses
-from legvision.models.camera import MIN_AXIS_DISTANCE_FACTOR
+from legvision.models.camera import MIN_AXIS_DISTANCE_FACTOR, CameraModel
 from legvision.models.errors import ConfigError
 from legvision.models.hexapod import forward_kinematics_batch, inverse_kinematics_batch
+from legvision.models.lens import Lens
 from legvision.models.so3 import skew
 from legvision.models.vision_kinematics import adaptive_gain
 from legvision.systems.leg_direction_estimator import MIN_EDGE_CROSS
 from legvision.systems.leg_servo_controller import check_leg_selection
 
 SINGULAR_RCOND = 1e-9  # models.vision_kinematics.servo_twist: N^T is rank-deficient below this s_min / s_max
+EDGE_SAMPLES = 9  # points along each leg's image edge that the tracker fits a line to under lens distortion
+
+
+@dataclass(frozen=True)
+class LoopPerturbation:
+    """What the real robot and camera do that the controller's model does not (all default to nothing).
+
+    encoder_offsets (6,) m: the encoders read q_i + offset_i (the q_i of eq. 27); camera: the real camera (other
+    intrinsics, or moved after calibration), the controller keeping cfg.camera; distortion: the real lens'
+    plumb-bob (k1, k2, p1, p2, k3), not compensated; taught_goal: the desired directions are those the real camera
+    measures at the goal (teach by showing) instead of eq. (2) at the goal pose in the nominal camera.
+    """
+
+    encoder_offsets: tuple = (0.0,) * 6
+    camera: CameraModel | None = None
+    distortion: tuple = (0.0,) * 5
+    taught_goal: bool = False
+
+    @property
+    def changes_image(self) -> bool:
+        return self.camera is not None or any(self.distortion)
+
+
+def perceived_edges(edges, p_CA, p_CB, camera: CameraModel, nominal: CameraModel, distortion=(0.0,) * 5,
+                    samples: int = EDGE_SAMPLES):
+    """The edge normals (..., 6, 2, 3) the controller computes from the image of the real `camera`.
+
+    edges: normals in the real camera's frame (eq. 15-16, noise included); p_CA, p_CB (..., 6, 3) the legs' ends in
+    that frame. Image line l = K^-T h (real K); with a distortion, the tracker's straight line through the distorted
+    images of `samples` points of each edge between the projections of A_i and B_i (total least squares, normal
+    oriented as the undistorted line's); then h = K_nominal^T l (models.camera.line_from_pixels).
+    """
+    lines = camera.line_to_pixels(edges)  # (..., 6, 2, 3), (l0, l1) unit
+    if any(distortion):
+        s = np.linspace(0.0, 1.0, samples)[:, None]
+        axis = camera.project(p_CA[..., None, :] + s * (p_CB - p_CA)[..., None, :])  # (..., 6, S, 2)
+        n, c = lines[..., None, :2], lines[..., None, 2:]  # (..., 6, 2, 1, 2), (..., 6, 2, 1, 1)
+        a = axis[..., None, :, :]
+        on_edge = a - (np.sum(n * a, axis=-1, keepdims=True) + c) * n  # feet on the edge line (..., 6, 2, S, 2)
+        pts = Lens(camera.K, tuple(float(v) for v in distortion)).distort(on_edge)
+        centre = pts.mean(axis=-2, keepdims=True)
+        d = pts - centre
+        scatter = np.einsum("...si,...sj->...ij", d, d)
+        normal = np.linalg.eigh(np.where(np.isfinite(scatter), scatter, np.eye(2)))[1][..., 0]  # least-variance axis
+        normal = normal * np.where(np.sum(normal * lines[..., :2], axis=-1) < 0, -1.0, 1.0)[..., None]
+        fitted = np.concatenate([normal, -np.sum(normal * centre[..., 0, :], axis=-1, keepdims=True)], axis=-1)
+        lines = np.where(np.isfinite(fitted), fitted, lines)
+    return nominal.line_from_pixels(lines)
 
 
 @dataclass
@@ -122,6 +177,22 @@ def _noisy(edges, amplitude, rngs):
     return _rotvec_rotate(w, edges)
 
 
+def _directions(edges, up_C):
+    """Eq. (17) with the A_i -> B_i sign (up_C: the base's up axis in the controller's camera frame): u (..., 6, 3)
+    and where the two edges are not parallel (..., 6)."""
+    c = _cross(edges[..., 0, :], edges[..., 1, :])
+    norm = np.sqrt(_dot(c, c))
+    u = c / np.where(norm > 0, norm, 1.0)[..., None]
+    return u * np.where(_dot(u, up_C) < 0, -1.0, 1.0)[..., None], norm > MIN_EDGE_CROSS
+
+
+def _measured_directions(g, real, nominal, distortion, u_R, p_RA, p_RB, up_C):
+    """Noise-free eq. (17) through the real camera as the controller reads it: u (..., 6, 3), valid (..., 6)."""
+    exact, _ = _camera_edges(np.broadcast_to(p_RA, u_R.shape), u_R, g.leg_radius)
+    edges = perceived_edges(exact, np.broadcast_to(p_RA, p_RB.shape), p_RB, real, nominal, distortion)
+    return _directions(edges, up_C)
+
+
 def _servo(u, u_d, q, A_hat, servoed, gain, skew_u_d=None):
     """Eq. (20), (27), (29)-(32) for R runs (systems/leg_servo_controller.servo_step): q_dot (R, 6), E (R, 6, 3), stop (R,).
 
@@ -177,15 +248,21 @@ def _gain_array(schedule):
 
 
 def simulate_batched_loop(cfg, seeds, p_CA_estimates=None, goals=None, duration: float | None = None,
-                          max_leg_speed: float | None = None) -> BatchedLoopResult:
+                          max_leg_speed: float | None = None, *,
+                          perturbation: LoopPerturbation | None = None) -> BatchedLoopResult:
     """R runs of the kinematic loop (module docstring) from the Section VI-B start, all at once.
 
     seeds (R,): each run's camera noise seed (the LegCamera's `seed`); p_CA_estimates (R, 6, 3) the ^cA_i
     each run's controller uses (default: the true ones); goals: R Pose (default cfg.goal_pose());
     duration: default cfg.scenario.duration; max_leg_speed: default cfg.robot.max_leg_speed (the drive's). Noise
-    amplitude, gain, legs, joint sensors and rate from cfg.
+    amplitude, gain, legs, joint sensors and rate from cfg. perturbation: LoopPerturbation (None: none); the
+    default ^cA_i estimates are then the true ones in the nominal camera.
     """
     g, cam = cfg.geometry, cfg.camera
+    pert = LoopPerturbation() if perturbation is None else perturbation
+    real = cam if pert.camera is None else pert.camera
+    perturbed_image = pert.changes_image
+    offsets = np.asarray(pert.encoder_offsets, float).reshape(6)
     if cam.model_occlusions:
         raise ConfigError("the batched loop does not model self-occlusions (camera.model_occlusions); use the Drake loop")
     seeds = [int(s) for s in np.atleast_1d(seeds)]
@@ -198,15 +275,20 @@ def simulate_batched_loop(cfg, seeds, p_CA_estimates=None, goals=None, duration:
     steps = int(round(T / dt))
     if steps < 2 or abs(steps * dt - T) > 1e-9 * T:
         raise ConfigError(f"the batched loop needs the camera period ({T:g} s) to be a multiple (>= 2) of the plant step ({dt:g} s)")
-    X_CW = cam.X_CW
-    p_CA = X_CW.apply(g.p_WA)
+    X_CW, X_RW = cam.X_CW, real.X_CW  # the controller's camera frame, the real camera's
+    p_CA, p_RA = X_CW.apply(g.p_WA), X_RW.apply(g.p_WA)
     A_hat = np.broadcast_to(p_CA if p_CA_estimates is None else np.asarray(p_CA_estimates, float).reshape(runs, 6, 3),
                             (runs, 6, 3))
     start, default_goal = scenario_poses(cfg)
     goals = [default_goal] * runs if goals is None else list(goals)
     goal_R, goal_p = np.stack([X.R for X in goals]), np.stack([X.p for X in goals])
-    u_d = X_CW.rotate(inverse_kinematics_batch(g, goal_R, goal_p)[1])
+    _, u_W_goal, p_WB_goal = inverse_kinematics_batch(g, goal_R, goal_p)
     up_C = X_CW.rotate(np.array([0.0, 0.0, 1.0]))
+    u_d = X_CW.rotate(u_W_goal)
+    if pert.taught_goal:
+        taught, seen = _measured_directions(g, real, cam, pert.distortion, X_RW.rotate(u_W_goal), p_RA,
+                                            X_RW.apply(p_WB_goal), up_C)
+        u_d = np.where(seen[..., None], taught, u_d)
     selected = np.zeros(6, bool)
     selected[list(check_leg_selection(cfg.controller.legs))] = True
     use_q = cfg.controller.use_joint_sensors
@@ -222,18 +304,18 @@ def simulate_batched_loop(cfg, seeds, p_CA_estimates=None, goals=None, duration:
     E_sq, lengths, stops = np.empty((runs, n)), np.empty((runs, n, 6)), np.zeros(runs, int)
     t0 = time.perf_counter()
     for k in range(n):
-        u_C = X_CW.rotate(u_W)
-        exact, h = _camera_edges(np.broadcast_to(p_CA, u_C.shape), u_C, g.leg_radius)
-        visible = _visible(cam, p_CA, X_CW.apply(p_WB), h, g.leg_radius)
+        u_C = X_RW.rotate(u_W)
+        exact, h = _camera_edges(np.broadcast_to(p_RA, u_C.shape), u_C, g.leg_radius)
+        p_RB = X_RW.apply(p_WB)
+        visible = _visible(real, p_RA, p_RB, h, g.leg_radius)
         edges = _noisy(exact, amplitude, rngs)
-        c = _cross(edges[..., 0, :], edges[..., 1, :])
-        norm = np.sqrt(_dot(c, c))
-        valid = visible & (norm > MIN_EDGE_CROSS)
-        u = c / np.where(norm > 0, norm, 1.0)[..., None]
-        u = u * np.where(_dot(u, up_C) < 0, -1.0, 1.0)[..., None]  # eq. (17) with the A_i -> B_i sign
+        if perturbed_image:
+            edges = perceived_edges(edges, np.broadcast_to(p_RA, p_RB.shape), p_RB, real, cam, pert.distortion)
+        u, valid = _directions(edges, up_C)
+        valid &= visible
         u = np.where(valid[..., None], u, last_u)
         last_u = u
-        q_used = q if use_q else np.full_like(q, g.q_median)
+        q_used = q + offsets if use_q else np.full_like(q, g.q_median)
         q_dot, E, stop = _servo(u, u_d, q_used, A_hat, selected & valid, gain, skew_u_d)
         E_sq[:, k], lengths[:, k], stops = np.sum(E**2, axis=(1, 2)), q, stops + stop
         if k == n - 1:

@@ -52,9 +52,10 @@ def check_tails_grid(gains_times_period, noises_deg, reps: int) -> None:
         raise ConfigError(f"--reps must be at least 1, got {reps}")
 
 
-def tail_errors_from_lengths(cfg, result, fraction: float = TAIL_FRACTION) -> tuple[np.ndarray, np.ndarray]:
-    """Per run, the median and the maximum platform position error (m) over the last `fraction` of the run,
-    the poses being the forward kinematics of the leg lengths (the kinematic loop's platform)."""
+def tail_pose_errors(cfg, result, fraction: float = TAIL_FRACTION) -> dict[str, np.ndarray]:
+    """Per run, the median and maximum platform position error (m) and orientation error (deg, the angle of
+    R_goal^T R) over the last `fraction` of the run, the poses being the forward kinematics of the leg lengths
+    (the kinematic loop's platform)."""
     times = result.times
     keep = np.nonzero(times >= times[-1] * (1.0 - fraction))[0]
     runs = result.runs
@@ -62,7 +63,39 @@ def tail_errors_from_lengths(cfg, result, fraction: float = TAIL_FRACTION) -> tu
     q = result.leg_lengths[:, keep].reshape(-1, 6)
     R_WE, p_WE = forward_kinematics_batch(cfg.geometry, q, R.reshape(-1, 3, 3), p.reshape(-1, 3))
     err = np.linalg.norm(p_WE.reshape(runs, len(keep), 3) - result.goal_p_WE[:, None], axis=2)
-    return np.median(err, axis=1), err.max(axis=1)
+    R_err = np.swapaxes(R.reshape(-1, 3, 3), 1, 2) @ R_WE
+    cos = np.clip((np.trace(R_err, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    ang = np.rad2deg(np.arccos(cos)).reshape(runs, len(keep))
+    return {"position_median_m": np.median(err, axis=1), "position_max_m": err.max(axis=1),
+            "orientation_median_deg": np.median(ang, axis=1), "orientation_max_deg": ang.max(axis=1)}
+
+
+def tail_errors_from_lengths(cfg, result, fraction: float = TAIL_FRACTION) -> tuple[np.ndarray, np.ndarray]:
+    """Per run, the median and the maximum platform position error (m) over the tail (tail_pose_errors)."""
+    e = tail_pose_errors(cfg, result, fraction)
+    return e["position_median_m"], e["position_max_m"]
+
+
+def tail_summary(tails: dict[str, np.ndarray]) -> dict:
+    """A cell's tails: the median over repetitions of each run's tail median and maximum (mm, deg), and the worst run."""
+    return {
+        "tail_median_position_mm": 1e3 * float(np.median(tails["position_median_m"])),
+        "tail_max_position_mm": 1e3 * float(np.median(tails["position_max_m"])),
+        "tail_max_position_mm_worst_rep": 1e3 * float(np.max(tails["position_max_m"])),
+        "tail_median_orientation_deg": float(np.median(tails["orientation_median_deg"])),
+        "tail_max_orientation_deg": float(np.median(tails["orientation_max_deg"])),
+        "tail_max_orientation_deg_worst_rep": float(np.max(tails["orientation_max_deg"])),
+    }
+
+
+def calibrate_linear_batch(cfg, amplitude_deg: float, reps: int, seed: int, problem=None) -> tuple[np.ndarray, np.ndarray]:
+    """`reps` linear calibrations (eq. 39, the extremal configurations, the campaign's noise streams): p_CA (reps, 6, 3)
+    and each repetition's largest component error (m)."""
+    problem = extremal_configurations(cfg.geometry, cfg.camera) if problem is None else problem
+    amplitude = float(np.deg2rad(amplitude_deg))
+    edges = np.stack([kinematic_edges(problem, amplitude, repetition_rng(seed, r)) for r in range(reps)])
+    p_CA, _ = estimate_linear_batch(edges, cfg.geometry.leg_radius, np.broadcast_to(problem.visible, edges.shape[:3]))
+    return p_CA, np.max(np.abs(p_CA - problem.p_CA_true), axis=(1, 2))
 
 
 def tails_cell(cfg, cell: TailsCell, reps: int, seed: int) -> dict:
@@ -70,23 +103,16 @@ def tails_cell(cfg, cell: TailsCell, reps: int, seed: int) -> dict:
     rate = cfg.camera_settings.rate_hz
     run_cfg = cfg.with_overrides([("controller", "gain", cell.gain_times_period * rate),
                                   ("noise", "amplitude_deg", cell.noise_deg)])
-    problem = extremal_configurations(cfg.geometry, cfg.camera)
-    amplitude = float(np.deg2rad(cell.noise_deg))
-    edges = np.stack([kinematic_edges(problem, amplitude, repetition_rng(seed, r)) for r in range(reps)])
-    p_CA, _ = estimate_linear_batch(edges, cfg.geometry.leg_radius, np.broadcast_to(problem.visible, edges.shape[:3]))
-    calibration_error = np.max(np.abs(p_CA - problem.p_CA_true), axis=(1, 2))
+    p_CA, calibration_error = calibrate_linear_batch(cfg, cell.noise_deg, reps, seed)
     servo_seeds = [repetition_seed(seed + 1, r) for r in range(reps)]  # the servo's noise, apart from the calibration's
     result = simulate_batched_loop(run_cfg, servo_seeds, p_CA_estimates=p_CA)
-    med, mx = tail_errors_from_lengths(run_cfg, result)
     return {
         "gain_times_period": cell.gain_times_period,
         "gain": cell.gain_times_period * rate,
         "camera_rate_hz": rate,
         "noise_deg": cell.noise_deg,
         "reps": reps,
-        "tail_median_position_mm": 1e3 * float(np.median(med)),
-        "tail_max_position_mm": 1e3 * float(np.median(mx)),
-        "tail_max_position_mm_worst_rep": 1e3 * float(np.max(mx)),
+        **tail_summary(tail_pose_errors(run_cfg, result)),
         "calibration_max_component_error_mm_median": 1e3 * float(np.median(calibration_error)),
         "final_position_error_mm_median": 1e3 * float(np.median(result.final_position_error_m())),
         "safe_stop_samples_max": int(result.safe_stop_samples.max()),
