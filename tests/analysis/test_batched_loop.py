@@ -94,3 +94,73 @@ def test_agrees_with_the_drake_loop_on_the_same_seed(cfg):
     assert abs(batched.final_position_error_m()[0] - 1e-3 * drake.summary["final_position_error_mm"]) < 1e-5
     other = bl.simulate_batched_loop(c, [10])  # another seed: other draws, visibly
     assert np.abs(other.E_sq[0] / drake.E_sq - 1).max() > 1e-2
+
+
+def test_no_perturbation_is_the_unperturbed_loop_and_a_zero_offset_changes_nothing(cfg):
+    c = cfg.with_overrides(["noise.amplitude_deg=0.05", "scenario.duration=0.5"])
+    plain = bl.simulate_batched_loop(c, [3, 4])
+    zero = bl.simulate_batched_loop(c, [3, 4], perturbation=bl.LoopPerturbation(encoder_offsets=(0.0,) * 6))
+    np.testing.assert_array_equal(zero.leg_lengths, plain.leg_lengths)
+    # The nominal camera passed as the real one: K^T K^-T = I, rounding only.
+    same = bl.simulate_batched_loop(c, [3, 4], perturbation=bl.LoopPerturbation(camera=c.camera))
+    np.testing.assert_allclose(same.leg_lengths, plain.leg_lengths, atol=1e-12)
+    offset = bl.simulate_batched_loop(c, [3, 4], perturbation=bl.LoopPerturbation(encoder_offsets=(0.005,) * 6))
+    assert np.abs(offset.leg_lengths - plain.leg_lengths).max() > 1e-6  # the offsets reach eq. (27)
+
+
+def test_perceived_edges_through_other_intrinsics_and_a_distorted_lens(rng, cfg):
+    """Other intrinsics: h_hat ~ K_nominal^T K_real^-T h (the image line read through the wrong K). A distorted lens:
+    the line through the distorted edge points is OpenCV's total-least-squares fitLine of those points."""
+    import cv2
+    from dataclasses import replace
+
+    from legvision.models.lens import Lens
+
+    g, cam = cfg.geometry, cfg.camera
+    q, u_W, p_WB = inverse_kinematics_batch(g, g.home_pose().R[None], g.home_pose().p[None])
+    u_C, p_CA, p_CB = cam.X_CW.rotate(u_W), cam.X_CW.apply(g.p_WA)[None], cam.X_CW.apply(p_WB)
+    edges, _ = bl._camera_edges(p_CA, u_C, g.leg_radius)
+    real = replace(cam, fx=cam.fx * 1.02, fy=cam.fy * 1.02, cx=cam.cx + 5.0)
+    got = bl.perceived_edges(edges, p_CA, p_CB, real, cam)
+    want = edges @ np.linalg.inv(real.K) @ cam.K  # (K_nom^T K_real^-T h)^T
+    want /= np.linalg.norm(want, axis=-1, keepdims=True)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert np.abs(got - edges).max() > 1e-4
+
+    D = (-0.2, 0.0, 0.0, 0.0, 0.0)
+    got = bl.perceived_edges(edges, p_CA, p_CB, cam, cam, D)
+    lines = cam.line_to_pixels(edges)
+    s = np.linspace(0.0, 1.0, bl.EDGE_SAMPLES)[:, None]
+    for leg in (0, 3):
+        for side in range(2):
+            axis = cam.project(p_CA[0, leg] + s * (p_CB[0, leg] - p_CA[0, leg]))
+            l = lines[0, leg, side]
+            feet = axis - (axis @ l[:2] + l[2])[:, None] * l[:2]
+            pts = Lens(cam.K, D).distort(feet).astype(np.float32)
+            vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_L2, 0, 1e-9, 1e-9).ravel()
+            normal = np.array([-vy, vx]) * np.sign(np.dot([-vy, vx], l[:2]))
+            want = cam.line_from_pixels(np.array([normal[0], normal[1], -(normal[0] * x0 + normal[1] * y0)]))
+            np.testing.assert_allclose(got[0, leg, side], want, atol=1e-5)
+            assert np.abs(got[0, leg, side] - edges[0, leg, side]).max() > 1e-5
+
+
+def test_a_camera_moved_after_calibration(cfg):
+    """Leg directions do not depend on where the camera is, and ^cA_hat off by the camera's translation t moves the
+    reference point of the controller's twist in N^T (B_i = A_i + q_i u_i) and in D_inv (A_i x u_i) alike: a translation
+    after calibration leaves the legs' velocities, the path and the goal as they were. A rotation turns the directions the loop regulates, unless the goal is taught
+    through the moved camera (its own image at the goal), which brings the loop back to the goal."""
+    from dataclasses import replace
+
+    from legvision.models.so3 import rotation_from_rotvec
+
+    c = cfg.with_overrides(["scenario.duration=4", "controller.gain=5"])
+    cam = c.camera
+    shifted = replace(cam, X_WC=Pose(cam.X_WC.R, cam.X_WC.p + [0.02, -0.01, 0.015]))
+    turned = replace(cam, X_WC=Pose(rotation_from_rotvec([np.deg2rad(0.5), 0.0, 0.0]) @ cam.X_WC.R, cam.X_WC.p))
+    runs = {name: bl.simulate_batched_loop(c, [0], perturbation=p) for name, p in (
+        ("plain", None), ("shifted", bl.LoopPerturbation(camera=shifted)), ("turned", bl.LoopPerturbation(camera=turned)),
+        ("taught", bl.LoopPerturbation(camera=turned, taught_goal=True)))}
+    assert runs["plain"].final_position_error_m()[0] < 1e-7
+    np.testing.assert_allclose(runs["shifted"].leg_lengths, runs["plain"].leg_lengths, atol=1e-12)
+    assert runs["turned"].final_position_error_m()[0] > 1e-3
+    assert runs["taught"].final_position_error_m()[0] < 1e-6
