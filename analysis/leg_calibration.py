@@ -147,6 +147,23 @@ def vector_set(A0: np.ndarray, w: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.concatenate(rows)
 
 
+def f1_residuals(locations: list[LocationStep1], unpack):
+    """The residual function of F1 (eq. 8): theta -> the measured minus modelled scalar products of eq. (7) at
+    every location, where unpack(theta) = (A0, w, v) in {B} (v: revolute axes, NaN rows for other joints)."""
+    measured = [_pair_products(vector_set(loc.A0_C, loc.w_C, loc.v_C)) for loc in locations]
+
+    def residuals(theta):
+        A0, w, v = unpack(theta)
+        out = []
+        for loc, meas in zip(locations, measured):
+            idx = list(loc.legs)
+            v_obs = np.where(np.all(np.isfinite(loc.v_C), axis=1)[:, None], v[idx], np.nan)
+            out.append(meas - _pair_products(vector_set(A0[idx], w[idx], v_obs)))
+        return np.concatenate(out)
+
+    return residuals
+
+
 def step2_base_frame(locations: list[LocationStep1], a_priori: Mechanism, frame_legs=(0, 1, 2)) -> Mechanism:
     """Step 2: A_j^0, w_j, v_j in the base frame {B} (defined by the A^0 of `frame_legs`) minimizing F1, eq. (8).
 
@@ -169,17 +186,7 @@ def step2_base_frame(locations: list[LocationStep1], a_priori: Mechanism, frame_
             v[j] = unit(a_priori.revolute_axis_B[j] + tv[slot] @ basis_v[j])
         return A0, w, v
 
-    measured = [_pair_products(vector_set(loc.A0_C, loc.w_C, loc.v_C)) for loc in locations]
-
-    def residuals(theta):
-        A0, w, v = unpack(theta)
-        out = []
-        for loc, meas in zip(locations, measured):
-            idx = list(loc.legs)
-            v_obs = np.where(np.all(np.isfinite(loc.v_C), axis=1)[:, None], v[idx], np.nan)
-            out.append(meas - _pair_products(vector_set(A0[idx], w[idx], v_obs)))
-        return np.concatenate(out)
-
+    residuals = f1_residuals(locations, unpack)
     theta0 = np.concatenate([_frame_points_theta(a_priori.p_BA0, frame_legs), np.zeros(2 * n + 2 * int(rev.sum()))])
     sol = least_squares(residuals, theta0, **_TIGHT)
     A0, w, v = unpack(sol.x)

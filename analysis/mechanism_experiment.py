@@ -12,6 +12,7 @@ import numpy as np
 
 from legvision.analysis import leg_calibration as lc
 from legvision.analysis.identifiability import I4_COUNTS, check_plan
+from legvision.analysis.mechanism_images import DEFAULT_DISTORTION, SUPERSAMPLE, RenderedBars, checkerboard_intrinsics
 from legvision.analysis.mechanism_joint_axes import end_effector_joint_axis
 from legvision.analysis.mechanism_planar import step2_planar, step4_planar
 from legvision.models.camera import CameraModel, look_at
@@ -29,6 +30,8 @@ from legvision.models.mechanism_i4 import (
 from legvision.models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
 from legvision.models.mechanism_planar import in_planar_frames, perturbed_planar, planar_4prr, planar_platform_points
 from legvision.models.mechanism_translational import linear_delta, orthoglide_like
+from legvision.models.noise import perturb_unit_vectors
+from legvision.models.recording import Intrinsics
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_angle_between, rotation_from_rotvec, unit
 
@@ -108,6 +111,7 @@ class Simulation:
     cameras: tuple[CameraModel, ...]
     observed: tuple[tuple[int, ...], ...]  # N_alpha
     amplitude_rad: float
+    images: RenderedBars | None = None  # rendered, tracked images instead of perturbed exact lines
 
 
 def observe(sim: Simulation, alpha: int, config, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -117,7 +121,13 @@ def observe(sim: Simulation, alpha: int, config, rng) -> tuple[np.ndarray, np.nd
     q = mech.actuator_positions(p_BB)
     start, end = mech.bars(q, p_BB)
     s_C, e_C = cam.X_CW.apply(start[legs]).reshape(-1, 3), cam.X_CW.apply(end[legs]).reshape(-1, 3)
-    edges = measure_bar_edges(cam, s_C, e_C, mech.bar_radius, sim.amplitude_rad, rng)
+    if sim.images is None:
+        edges = measure_bar_edges(cam, s_C, e_C, mech.bar_radius, sim.amplitude_rad, rng)
+    else:
+        seen = (np.array(legs)[:, None] * start.shape[1] + np.arange(start.shape[1])).ravel()
+        edges = sim.images.edges(alpha, start.reshape(-1, 3), end.reshape(-1, 3), seen)
+        if sim.amplitude_rad > 0.0:
+            edges = perturb_unit_vectors(edges, sim.amplitude_rad, rng)
     edges = orient_edges(edges, 0.5 * (s_C + e_C))
     u, M = bar_axis_from_edges(edges, mech.bar_radius, e_C - s_C)
     shape = (len(legs), start.shape[1], 3)
@@ -164,15 +174,20 @@ def i4_cameras(count: int, H: float) -> tuple[CameraModel, ...]:
     return tuple(cams)
 
 
+def ring_cameras(count: int, radius: float, height: float, target, phase: float = -np.pi / 2, up=(0.0, 1.0, 0.0)) -> tuple[CameraModel, ...]:
+    """`count` 1024x768 cameras (f = 480 px) on a circle of `radius` at z = `height`, the first at angle `phase`, all looking at `target`."""
+    cams = []
+    for a in range(count):
+        phi = phase + 2 * np.pi * a / count
+        pos = np.array([radius * np.cos(phi), radius * np.sin(phi), height])
+        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, target, up_W=up)))
+    return tuple(cams)
+
+
 def hexaglide_cameras(count: int) -> tuple[CameraModel, ...]:
     """Cameras 2.2 m from the rails on the platform side, on a 0.8 m circle starting at -y, each looking at
     the legs (off the x-z plane in which the legs lean, so that no leg points at a camera)."""
-    cams = []
-    for a in range(count):
-        phi = -np.pi / 2 + 2 * np.pi * a / count
-        pos = np.array([0.8 * np.cos(phi), 0.8 * np.sin(phi), 2.2])
-        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.25], up_W=(0.0, 1.0, 0.0))))
-    return tuple(cams)
+    return ring_cameras(count, 0.8, 2.2, [0.0, 0.0, 0.25])
 
 
 def hexaglide_plan(count: int) -> tuple[tuple[int, ...], ...]:
@@ -185,14 +200,23 @@ def hexaglide_plan(count: int) -> tuple[tuple[int, ...], ...]:
 # ---------------------------------------------------------------- the I4 experiment
 
 def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-           truth: I4Parameters = TABLE_II_IDENTIFIED, a_priori: I4Parameters = TABLE_II_A_PRIORI, progress=None) -> dict:
-    """Section V: truth = Table II identified values, model = a-priori values; steps 1-4; displacement evaluation."""
+           truth: I4Parameters = TABLE_II_IDENTIFIED, a_priori: I4Parameters = TABLE_II_A_PRIORI, progress=None,
+           camera: str = "geometric", distortion=DEFAULT_DISTORTION, intrinsics: Intrinsics | None = None, checkerboard_views: int = 12,
+           render_supersample: int = SUPERSAMPLE) -> dict:
+    """Section V: truth = Table II identified values, model = a-priori values; steps 1-4; displacement evaluation.
+
+    camera="rendered": the lines come from rendered images through a lens of plumb-bob `distortion`, tracked with
+    `intrinsics` (default: recovered from `checkerboard_views` rendered checkerboards, analysis/mechanism_images.py);
+    noise_rad, if not zero, is added on top; render_supersample: diagrams/mechanism_scene.BarScene's."""
     observed = tuple((0, 1, 2, 3) for _ in range(camera_locations))
     check_plan(4, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=1,
                pose_set_size=pose_set_size, needs_transforms=False, reduced=I4_COUNTS)
     rng = np.random.default_rng(seed)
     platform = I4Plate(truth)
-    sim = Simulation(i4_mechanism(truth), platform, i4_cameras(camera_locations, truth.H), observed, noise_rad)
+    cameras = i4_cameras(camera_locations, truth.H)
+    images, image_info = rendered_images(camera, cameras, distortion, intrinsics, checkerboard_views, seed, i4_mechanism(truth).bar_radius,
+                                         render_supersample, progress)
+    sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images)
     q_nominal = sim.mechanism.actuator_positions(platform.points(platform.nominal))
     s1, views, residuals = [], [], []
     configs = [platform.sample(rng) for _ in range(pose_set_size)]
@@ -224,7 +248,32 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
         "displacement_gap_std_mm_before": 1e3 * float(gaps_before.std(ddof=1)),
         "displacement_gap_std_mm_after": 1e3 * float(gaps_after.std(ddof=1)),
         "displacement_pairs": int(len(gaps_after)),
+        **image_info,
+        **({"bar_edge_error_deg_mean": float(np.mean(images.edge_errors_deg)), "bar_edge_error_deg_p95": float(np.percentile(images.edge_errors_deg, 95)),
+            "bar_edge_error_deg_max": float(np.max(images.edge_errors_deg)),
+            "bar_axis_distance_error_percent_mean": 100 * float(np.mean(images.axis_distance_ratios)),
+            "bar_axis_distance_error_percent_std": 100 * float(np.std(images.axis_distance_ratios))} if images else {}),
     }
+
+
+def rendered_images(camera: str, cameras, distortion, intrinsics: Intrinsics | None, checkerboard_views: int, seed: int, radius: float,
+                    supersample: int = SUPERSAMPLE, progress=None):
+    """(RenderedBars or None, report entries) for camera = "geometric" | "rendered" (see run_i4)."""
+    if camera == "geometric":
+        return None, {"camera": "geometric"}
+    if camera != "rendered":
+        raise CalibrationError(f"unknown camera '{camera}' (choose geometric or rendered)")
+    distortion = tuple(float(d) for d in distortion)
+    info = {"camera": "rendered", "distortion": list(distortion)}
+    if intrinsics is None:
+        if progress:
+            progress(f"intrinsics from {checkerboard_views} rendered checkerboards")
+        intrinsics, rms = checkerboard_intrinsics(cameras[0], distortion, checkerboard_views, seed)
+        info["intrinsics_rms_reprojection_px"] = rms
+    K_true, K = cameras[0].K, np.asarray(intrinsics.K, float)
+    info["intrinsics"] = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "distortion": [float(d) for d in intrinsics.D]}
+    info["intrinsics_error_px"] = {k: float(v) for k, v in zip(("fx", "fy", "cx", "cy"), (K - K_true)[[0, 1, 0, 1], [0, 1, 2, 2]])}
+    return RenderedBars(tuple(cameras), distortion, intrinsics, radius, supersample), info
 
 
 def displacement_gaps(truth: I4Parameters, model: I4Parameters, configs: list, rng) -> np.ndarray:
@@ -254,12 +303,7 @@ def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images
 
 def delta_cameras(count: int) -> tuple[CameraModel, ...]:
     """Cameras 1.5 m from the rails' axis, 0.3 m above the platform, on a circle starting between legs 2 and 3."""
-    cams = []
-    for a in range(count):
-        phi = -np.pi / 2 + 0.35 + 2 * np.pi * a / count
-        pos = np.array([1.5 * np.cos(phi), 1.5 * np.sin(phi), 0.55])
-        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.22], up_W=(0.0, 0.0, 1.0))))
-    return tuple(cams)
+    return ring_cameras(count, 1.5, 0.55, [0.0, 0.0, 0.22], phase=-np.pi / 2 + 0.35, up=(0.0, 0.0, 1.0))
 
 
 def orthoglide_cameras(count: int) -> tuple[CameraModel, ...]:
@@ -366,12 +410,7 @@ def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
 
 def planar_cameras(count: int) -> tuple[CameraModel, ...]:
     """Cameras 1.6 m above the mechanism plane on a 0.5 m circle, each looking at its centre."""
-    cams = []
-    for a in range(count):
-        phi = -np.pi / 2 + 2 * np.pi * a / count
-        pos = np.array([0.5 * np.cos(phi), 0.5 * np.sin(phi), 1.6])
-        cams.append(CameraModel(1024, 768, 480.0, 480.0, 511.5, 383.5, look_at(pos, [0.0, 0.0, 0.0], up_W=(0.0, 1.0, 0.0))))
-    return tuple(cams)
+    return ring_cameras(count, 0.5, 1.6, [0.0, 0.0, 0.0])
 
 
 def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
@@ -462,14 +501,16 @@ def planar_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
 
 
 def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, images_per_locked_actuator: int = 5,
-        pose_set_size: int = 20, observed=None, progress=None) -> dict:
-    """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan."""
+        pose_set_size: int = 20, observed=None, progress=None, **i4_images) -> dict:
+    """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan.
+
+    i4_images: run_i4's camera, distortion, intrinsics, checkerboard_views (the I4 only)."""
     if camera_locations < 1:
         raise CalibrationError(f"--camera-locations must be at least 1, got {camera_locations}")
     if mechanism == "i4":
         if observed is not None:
             raise CalibrationError("the I4 plan is fixed: every camera location sees the four legs (Section V-C)")
-        return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress)
+        return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress, **i4_images)
     if mechanism == "hexaglide":
         return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
     if mechanism in ("delta", "orthoglide"):

@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from legvision.analysis.leg_calibration import LocationStep1, PoseSetViews, _B_in_camera, _pair_products, _pair_sq_distances, _pairs, vector_set
+from legvision.analysis.leg_calibration import LocationStep1, PoseSetViews, _B_in_camera, _pair_sq_distances, _pairs, f1_residuals
 from legvision.models.mechanism import Mechanism
 from legvision.models.mechanism_planar import PLANE_NORMAL
 
@@ -48,21 +48,10 @@ def step2_planar(locations: list[LocationStep1], a_priori: Mechanism, frame_legs
 
     def unpack(theta):
         phi = theta[n_pts:]
-        return planar_points(theta[:n_pts], n, frame_legs), np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], axis=1)
-
-    measured = [_pair_products(vector_set(loc.A0_C, loc.w_C, loc.v_C)) for loc in locations]
-
-    def residuals(theta):
-        A0, w = unpack(theta)
-        out = []
-        for loc, meas in zip(locations, measured):
-            idx = list(loc.legs)
-            v_obs = np.where(np.all(np.isfinite(loc.v_C), axis=1)[:, None], v[idx], np.nan)
-            out.append(meas - _pair_products(vector_set(A0[idx], w[idx], v_obs)))
-        return np.concatenate(out)
+        return planar_points(theta[:n_pts], n, frame_legs), np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], axis=1), v
 
     theta0 = np.concatenate([planar_points_theta(a_priori.p_BA0, frame_legs), np.arctan2(a_priori.w_B[:, 1], a_priori.w_B[:, 0])])
-    A0, w = unpack(least_squares(residuals, theta0, **_TIGHT).x)
+    A0, w, _ = unpack(least_squares(f1_residuals(locations, unpack), theta0, **_TIGHT).x)
     return replace(a_priori, p_BA0=A0, w_B=w, revolute_axis_B=v)
 
 

@@ -7,6 +7,24 @@ from legvision.models.mechanism_i4 import PARAMETER_NAMES, TABLE_II_A_PRIORI, TA
 PAPER_GAPS = {"mean_um_before": -63.0, "mean_um_after": -3.4, "std_mm_before": 0.53, "std_mm_after": 0.33}
 
 
+def _images(result: dict) -> list[str]:
+    """The rendered-camera lines of the header (empty for the geometric camera)."""
+    if result.get("camera") != "rendered":
+        return []
+    intr, err = result["intrinsics"], result["intrinsics_error_px"]
+    rms = result.get("intrinsics_rms_reprojection_px")
+    return [
+        f"- lines from rendered images (VTK, bars tracked by the leg-edge tracker's fit), lens plumb-bob {result['distortion']}",
+        f"- intrinsics used by the tracker: fx {intr['fx']:.2f}, fy {intr['fy']:.2f}, cx {intr['cx']:.2f}, cy {intr['cy']:.2f} px "
+        f"(errors {err['fx']:+.2f}, {err['fy']:+.2f}, {err['cx']:+.2f}, {err['cy']:+.2f} px), distortion {[round(d, 6) for d in intr['distortion']]}"
+        + ("" if rms is None else f", from rendered checkerboards (RMS reprojection {rms:.3f} px)"),
+        f"- tracked bar edges against the exact ones: mean {result['bar_edge_error_deg_mean']:.4f} deg, 95th percentile "
+        f"{result['bar_edge_error_deg_p95']:.4f} deg, largest {result['bar_edge_error_deg_max']:.4f} deg",
+        f"- bar axes from the tracked lines (eq. 2-3), distance from the camera against the true one: "
+        f"{result['bar_axis_distance_error_percent_mean']:+.2f} % mean, {result['bar_axis_distance_error_percent_std']:.2f} % standard deviation",
+    ]
+
+
 def _header(result: dict) -> list[str]:
     return [
         f"# Leg-observation calibration of the {result['mechanism']} (Renaud et al. 2005, Table I)",
@@ -17,6 +35,7 @@ def _header(result: dict) -> list[str]:
         "",
         f"- joint centres, RMS of the eq. (4) residuals: {result['joint_centre_rms_mm']:.3f} mm (paper: about 1 mm)",
         f"- largest parameter error: {result['max_parameter_error_mm']:.4f} mm",
+        *_images(result),
     ]
 
 

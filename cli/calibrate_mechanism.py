@@ -23,13 +23,22 @@ DEFAULT_NOISE_DEG = 0.0007  # gives joint centres at about 1 mm (eq. 4 residuals
 def add_arguments(p):
     p.add_argument("--mechanism", default="i4", metavar="NAME", help="i4 (Section V), hexaglide, planar, delta or orthoglide (default: i4)")
     p.add_argument("--noise-deg", type=float, default=None, metavar="X",
-                   help=f"edge-noise amplitude in degrees, Section VI-A model of the 2006 paper (default {DEFAULT_NOISE_DEG}: joint centres at ~1 mm)")
+                   help=f"edge-noise amplitude in degrees, Section VI-A model of the 2006 paper (default {DEFAULT_NOISE_DEG}: joint centres at ~1 mm; 0 with --camera rendered, added on top otherwise)")
     p.add_argument("--camera-locations", type=int, default=None, metavar="N", help="number of camera locations N_C (default: 2 for hexaglide, else 1)")
     p.add_argument("--legs", default=None, metavar="PLAN",
                    help="hexaglide, planar, delta, orthoglide: legs seen from each location, 1-based, locations separated by ';' (e.g. '1,2,3,4,5;2,3,4,5,6')")
     p.add_argument("--images-per-actuator", type=int, default=5, metavar="N_I", help="leg orientations per locked actuator in step 1 (default 5)")
     p.add_argument("--pose-set", type=int, default=20, metavar="K", help="poses of the set used by steps 2-4 (default 20)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: [noise] seed of the configuration)")
+    # -- rendered images of the I4 (issue 15, x15) --
+    p.add_argument("--camera", default="geometric", choices=("geometric", "rendered"),
+                   help="i4: 'rendered' takes the bar lines from VTK images through a distorted lens, tracked with intrinsics "
+                        "calibrated from rendered checkerboards (default geometric: exact lines plus --noise-deg)")
+    p.add_argument("--distortion", default=None, metavar="K1,K2,P1,P2,K3",
+                   help="--camera rendered: the lens's plumb-bob coefficients (default -0.12,0.03,0.0005,-0.0005,0; 0 for a pinhole)")
+    p.add_argument("--checkerboard-views", type=int, default=12, metavar="N",
+                   help="--camera rendered: checkerboard views rendered to calibrate the intrinsics (default 12)")
+    # -- end rendered images --
     p.add_argument("--json", action="store_true", help="print the result JSON on stdout")
     p.add_argument("--out", metavar="DIR", help="write DIR/result.json and DIR/report.md")
 
@@ -49,6 +58,24 @@ def parse_plan(text: str | None):
     return plan
 
 
+def parse_distortion(text: str | None):
+    """'k1,k2,p1,p2,k3' (or '0') -> 5 floats; None -> the default lens; raises CalibrationError on bad input."""
+    from legvision.analysis.mechanism_images import DEFAULT_DISTORTION
+    from legvision.models.errors import CalibrationError
+
+    if text is None:
+        return DEFAULT_DISTORTION
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise CalibrationError(f"--distortion '{text}' is not a list of numbers like -0.12,0.03,0.0005,-0.0005,0") from None
+    if values == [0.0]:
+        values = [0.0] * 5
+    if len(values) != 5 or not all(abs(v) < 10 for v in values):
+        raise CalibrationError(f"--distortion '{text}': give the five plumb-bob coefficients k1,k2,p1,p2,k3 (finite, |v| < 10) or 0")
+    return tuple(values)
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -60,7 +87,17 @@ def run(args) -> int:
     from legvision.models.io import to_json_text, write_json_atomic, write_text_atomic
 
     cfg = load_config(args.config, args.set)
-    noise_deg = DEFAULT_NOISE_DEG if args.noise_deg is None else args.noise_deg
+    # -- rendered images of the I4 (issue 15, x15) --
+    rendered = {}
+    if args.camera == "rendered" or args.distortion is not None:
+        if args.mechanism != "i4" or args.camera != "rendered":
+            raise CalibrationError("--camera rendered and --distortion are for --mechanism i4 only (and --distortion needs --camera rendered)")
+        if args.checkerboard_views < 3:
+            raise CalibrationError(f"--checkerboard-views must be at least 3 (cv2.calibrateCamera), got {args.checkerboard_views}")
+        rendered = {"camera": "rendered", "distortion": parse_distortion(args.distortion), "checkerboard_views": args.checkerboard_views}
+    # -- end rendered images --
+    default_noise = 0.0 if rendered else DEFAULT_NOISE_DEG
+    noise_deg = default_noise if args.noise_deg is None else args.noise_deg
     if not np.isfinite(noise_deg) or noise_deg < 0:
         raise CalibrationError(f"--noise-deg must be a non-negative number, got {noise_deg}")
     seed = checked_seed(cfg, args.seed)
@@ -77,7 +114,8 @@ def run(args) -> int:
     def progress(msg):
         print(f"calibrate-mechanism: {msg}", file=sys.stderr)
 
-    result = run_experiment(args.mechanism, np.deg2rad(noise_deg), seed, locations, args.images_per_actuator, args.pose_set, observed, progress)
+    result = run_experiment(args.mechanism, np.deg2rad(noise_deg), seed, locations, args.images_per_actuator, args.pose_set, observed, progress,
+                            **rendered)
     result = {"noise_deg": noise_deg, "seed": seed, "camera_locations": locations, "images_per_locked_actuator": args.images_per_actuator,
               "pose_set_size": args.pose_set, **result}
     if args.out:

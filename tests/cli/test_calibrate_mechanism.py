@@ -37,6 +37,11 @@ def test_i4_writes_result_json_and_report(tmp_path, capsys):
         (["--mechanism", "hexaglide", "--legs", "1,x"], "not a list of leg numbers"),
         (["--mechanism", "planar", "--legs", "1,2,3;3,4"], "(eq. 18, planar)"),
         (["--mechanism", "planar", "--legs", "1;2;3;4"], "(eq. 10, planar)"),
+        (["--mechanism", "hexaglide", "--camera", "rendered"], "for --mechanism i4 only"),
+        (["--distortion", "-0.1,0.02"], "for --mechanism i4 only"),
+        (["--camera", "rendered", "--distortion", "-0.1,0.02"], "five plumb-bob coefficients"),
+        (["--camera", "rendered", "--distortion", "a,b"], "not a list of numbers"),
+        (["--camera", "rendered", "--checkerboard-views", "2"], "at least 3"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, message):
@@ -54,3 +59,4 @@ def test_planar_end_to_end_writes_its_report(tmp_path, capsys):
     assert saved == json.loads(capsys.readouterr().out)
     assert saved["max_parameter_error_mm"] < 1e-3 and saved["max_B_axis_error_mrad"] < 1e-3
     assert "planar frames" in (out / "report.md").read_text()
+
