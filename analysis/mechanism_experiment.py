@@ -12,11 +12,12 @@ import numpy as np
 
 from legvision.analysis import leg_calibration as lc
 from legvision.analysis.identifiability import I4_COUNTS, check_plan
+from legvision.analysis.mechanism_design import PoseDesign, choose_poses
 from legvision.analysis.mechanism_images import DEFAULT_DISTORTION, SUPERSAMPLE, RenderedBars, checkerboard_intrinsics
 from legvision.analysis.mechanism_joint_axes import end_effector_joint_axis
 from legvision.analysis.mechanism_planar import step2_planar, step4_planar
-from legvision.models.camera import CameraModel, look_at
-from legvision.models.errors import CalibrationError
+from legvision.models.camera import CameraModel, look_at, segments_visible
+from legvision.models.errors import CalibrationError, KinematicsError
 from legvision.models.mechanism import Mechanism, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
 from legvision.models.mechanism_i4 import (
     PARAMETER_NAMES,
@@ -112,6 +113,8 @@ class Simulation:
     observed: tuple[tuple[int, ...], ...]  # N_alpha
     amplitude_rad: float
     images: RenderedBars | None = None  # rendered, tracked images instead of perturbed exact lines
+    pose_design: PoseDesign | None = None  # step 1's poses chosen by the CRLB (analysis/mechanism_design.py)
+    centre_errors: list = field(default_factory=list)  # step 1: |A_j^m - truth| per leg and bar (m), for the report
 
 
 def observe(sim: Simulation, alpha: int, config, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -148,13 +151,54 @@ def locked_configurations(sim: Simulation, leg: int, q_lock: float, count: int, 
 
 
 def step1_views(sim: Simulation, alpha: int, leg: int, q_positions, images: int, rng) -> list[lc.LockedActuatorViews]:
-    """The images of one leg with its actuator locked at each of q_positions, seen from location alpha."""
+    """The images of one leg with its actuator locked at each of q_positions, seen from location alpha.
+
+    With sim.pose_design, the `images` poses are chosen among pose_design.candidates locked poses by its criterion.
+    Each bar's joint centre by eq. (4) is compared with the truth (sim.centre_errors; the method never sees it)."""
     slot = sim.observed[alpha].index(leg)
+    mech, cam = sim.mechanism, sim.cameras[alpha]
     views = []
     for q_lock in q_positions:
-        obs = [observe(sim, alpha, c, rng) for c in locked_configurations(sim, leg, q_lock, images, rng)]
-        views.append(lc.LockedActuatorViews(q_lock, np.array([o[1][slot] for o in obs]), np.array([o[2][slot] for o in obs])))
+        if sim.pose_design is None:
+            configs = locked_configurations(sim, leg, q_lock, images, rng)
+        else:
+            configs, start_C, end_C = candidate_poses(sim, alpha, leg, q_lock, sim.pose_design.candidates, rng)
+            configs = [configs[k] for k in choose_poses(sim.pose_design, images, start_C, end_C, mech.bar_radius, rng)]
+        obs = [observe(sim, alpha, c, rng) for c in configs]
+        view = lc.LockedActuatorViews(q_lock, np.array([o[1][slot] for o in obs]), np.array([o[2][slot] for o in obs]))
+        true_C = cam.X_CW.apply(mech.p_BA0[leg] + q_lock * mech.w_B[leg] + mech.bar_offsets_B[leg])
+        sim.centre_errors.extend(np.linalg.norm([lc.joint_centre(view.u_C[:, b], view.M_C[:, b])[0] - true_C[b] for b in range(len(true_C))], axis=1))
+        views.append(view)
     return views
+
+
+def candidate_poses(sim: Simulation, alpha: int, leg: int, q_lock: float, count: int, rng, max_draws: int = 20):
+    """`count` locked poses (locked_configurations) that every leg reaches and whose observed bars all lie in the image
+    of location alpha, with the bars of `leg` in C (count, m, 3) twice (start, end); CalibrationError if too few are found."""
+    mech, cam, legs = sim.mechanism, sim.cameras[alpha], list(sim.observed[alpha])
+    configs, starts, ends = [], [], []
+    for _ in range(max_draws * count):
+        try:
+            c = locked_configurations(sim, leg, q_lock, 1, rng)[0]
+            p_BB = sim.platform.points(c)
+            start, end = mech.bars(mech.actuator_positions(p_BB), p_BB)
+        except KinematicsError:
+            continue
+        s_C, e_C = cam.X_CW.apply(start[legs]).reshape(-1, 3), cam.X_CW.apply(end[legs]).reshape(-1, 3)
+        if not np.all(segments_visible(cam, s_C, e_C, mech.bar_radius)):
+            continue
+        configs.append(c)
+        starts.append(cam.X_CW.apply(start[leg]))
+        ends.append(cam.X_CW.apply(end[leg]))
+        if len(configs) == count:
+            return configs, np.array(starts), np.array(ends)
+    raise CalibrationError(f"only {len(configs)} of {max_draws * count} locked poses of leg {leg + 1} are reachable and seen "
+                           f"from location {alpha + 1}; ask for fewer --candidates than {count}")
+
+
+def centre_error_rms_mm(sim: Simulation) -> float:
+    """RMS distance (mm) of step 1's bar joint centres (eq. 4) from the true ones."""
+    return 1e3 * float(np.sqrt(np.mean(np.square(sim.centre_errors))))
 
 
 def pose_set_views(sim: Simulation, alpha: int, configs: list, rng) -> lc.PoseSetViews:
@@ -202,12 +246,13 @@ def hexaglide_plan(count: int) -> tuple[tuple[int, ...], ...]:
 def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
            truth: I4Parameters = TABLE_II_IDENTIFIED, a_priori: I4Parameters = TABLE_II_A_PRIORI, progress=None,
            camera: str = "geometric", distortion=DEFAULT_DISTORTION, intrinsics: Intrinsics | None = None, checkerboard_views: int = 12,
-           render_supersample: int = SUPERSAMPLE) -> dict:
+           render_supersample: int = SUPERSAMPLE, pose_design: PoseDesign | None = None) -> dict:
     """Section V: truth = Table II identified values, model = a-priori values; steps 1-4; displacement evaluation.
 
     camera="rendered": the lines come from rendered images through a lens of plumb-bob `distortion`, tracked with
     `intrinsics` (default: recovered from `checkerboard_views` rendered checkerboards, analysis/mechanism_images.py);
-    noise_rad, if not zero, is added on top; render_supersample: diagrams/mechanism_scene.BarScene's."""
+    noise_rad, if not zero, is added on top; render_supersample: diagrams/mechanism_scene.BarScene's.
+    pose_design: step 1's poses chosen by the CRLB (analysis/mechanism_design.py), else drawn at random."""
     observed = tuple((0, 1, 2, 3) for _ in range(camera_locations))
     check_plan(4, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=1,
                pose_set_size=pose_set_size, needs_transforms=False, reduced=I4_COUNTS)
@@ -216,7 +261,7 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
     cameras = i4_cameras(camera_locations, truth.H)
     images, image_info = rendered_images(camera, cameras, distortion, intrinsics, checkerboard_views, seed, i4_mechanism(truth).bar_radius,
                                          render_supersample, progress)
-    sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images)
+    sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images, pose_design)
     q_nominal = sim.mechanism.actuator_positions(platform.points(platform.nominal))
     s1, views, residuals = [], [], []
     configs = [platform.sample(rng) for _ in range(pose_set_size)]
@@ -243,6 +288,7 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
         "parameters": {n: {"a_priori": getattr(a_priori, n), "identified": getattr(identified, n), "truth": getattr(truth, n)} for n in PARAMETER_NAMES},
         "max_parameter_error_mm": 1e3 * float(errors.max()),
         "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(res**2))),
+        "joint_centre_error_rms_mm": centre_error_rms_mm(sim),
         "displacement_gap_mean_um_before": 1e6 * float(gaps_before.mean()),
         "displacement_gap_mean_um_after": 1e6 * float(gaps_after.mean()),
         "displacement_gap_std_mm_before": 1e3 * float(gaps_before.std(ddof=1)),
@@ -292,13 +338,13 @@ def displacement_gaps(truth: I4Parameters, model: I4Parameters, configs: list, r
 # ---------------------------------------------------------------- the Hexaglide-like experiment
 
 def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None) -> dict:
+                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None) -> dict:
     """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22).
 
     `observed` (one leg tuple per camera location) overrides the default plan hexaglide_plan(camera_locations)."""
     observed = hexaglide_plan(camera_locations) if observed is None else observed
     return run_spatial("hexaglide", hexaglide_like(), Pose(np.eye(3), [0.0, 0.0, 0.5]), hexaglide_cameras, observed, STAGE2_STROKE,
-                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress)
+                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design)
 
 
 def delta_cameras(count: int) -> tuple[CameraModel, ...]:
@@ -318,7 +364,7 @@ def orthoglide_cameras(count: int) -> tuple[CameraModel, ...]:
 
 def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, stroke: float, noise_rad: float, seed: int,
                 images_per_locked_actuator: int = 5, pose_set_size: int = 20, angle_spread: float = 0.15, position_spread: float = 0.10,
-                universal: bool = False, progress=None) -> dict:
+                universal: bool = False, progress=None, pose_design: PoseDesign | None = None) -> dict:
     """The general four steps (Table I) on a spatial mechanism with a rigid end-effector; eq. (20), (22) for the poses.
 
     design_and_points = (a-priori Mechanism, p_EB); the truth is it perturbed by a few mm and mrad. cameras(count) gives
@@ -334,7 +380,7 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
     rng = np.random.default_rng(seed)
     truth, p_EB_truth = perturbed(design, p_EB_design, rng)
     platform = RigidPlatform(p_EB_truth, nominal, position_spread=position_spread, angle_spread=angle_spread)
-    sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad)
+    sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad, pose_design=pose_design)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_intrinsic_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_intrinsic_frames(truth, p_EB_truth)
@@ -374,13 +420,14 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
         "max_parameter_error_mm": 1e3 * float(max(pos)),
         "max_axis_component_error_mrad": 1e3 * float(max(ang)),
         "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(res**2))),
+        "joint_centre_error_rms_mm": centre_error_rms_mm(sim),
         "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
         "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
     }
 
 
 def run_translational(name: str, noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5,
-                      pose_set_size: int = 20, observed=None, progress=None) -> dict:
+                      pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None) -> dict:
     """The Delta-like or Orthoglide-like mechanism (models/mechanism_translational.py): the platform only translates
     (+- 0.15 m for the Delta, +- 0.08 m for the Orthoglide), every location sees the three legs unless `observed` says otherwise."""
     design = linear_delta() if name == "delta" else orthoglide_like()
@@ -388,7 +435,7 @@ def run_translational(name: str, noise_rad: float, seed: int, camera_locations: 
     cameras = delta_cameras if name == "delta" else orthoglide_cameras
     return run_spatial(name, design, Pose(np.eye(3), np.zeros(3)), cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
                        images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15 if name == "delta" else 0.08,
-                       universal=True, progress=progress)
+                       universal=True, progress=progress, pose_design=pose_design)
 
 
 def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
@@ -414,7 +461,7 @@ def planar_cameras(count: int) -> tuple[CameraModel, ...]:
 
 
 def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-               observed: tuple[tuple[int, ...], ...] | None = None, progress=None) -> dict:
+               observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None) -> dict:
     """The four-leg planar instance: revolute joints at A_j (eq. 5) and B_j, planar frames, eq. (10) and (18).
 
     Default plan: every location sees the four legs."""
@@ -427,7 +474,7 @@ def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_pe
     rng = np.random.default_rng(seed)
     truth, p_EB_truth = perturbed_planar(design, p_EB_design, rng)
     platform = PlanarPlatform(p_EB_truth)
-    sim = Simulation(truth, platform, planar_cameras(camera_locations), observed, noise_rad)
+    sim = Simulation(truth, platform, planar_cameras(camera_locations), observed, noise_rad, pose_design=pose_design)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_planar_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_planar_frames(truth, p_EB_truth)
@@ -475,6 +522,7 @@ def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_pe
         "max_normal_error_mrad": 1e3 * float(max(normal_errors)),
         "max_B_axis_error_mrad": 1e3 * float(max(B_axis_errors)) if B_axis_errors else None,
         "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(np.concatenate(residuals) ** 2))),
+        "joint_centre_error_rms_mm": centre_error_rms_mm(sim),
         "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
         "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
     }
@@ -501,7 +549,7 @@ def planar_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
 
 
 def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, images_per_locked_actuator: int = 5,
-        pose_set_size: int = 20, observed=None, progress=None, **i4_images) -> dict:
+        pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, **i4_images) -> dict:
     """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan.
 
     i4_images: run_i4's camera, distortion, intrinsics, checkerboard_views (the I4 only)."""
@@ -510,11 +558,14 @@ def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, imag
     if mechanism == "i4":
         if observed is not None:
             raise CalibrationError("the I4 plan is fixed: every camera location sees the four legs (Section V-C)")
-        return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress, **i4_images)
+        return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, **i4_images)
     if mechanism == "hexaglide":
-        return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
+        return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
+                             pose_design=pose_design)
     if mechanism in ("delta", "orthoglide"):
-        return run_translational(mechanism, noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
+        return run_translational(mechanism, noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
+                                 pose_design=pose_design)
     if mechanism == "planar":
-        return run_planar(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress)
+        return run_planar(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
+                          pose_design=pose_design)
     raise CalibrationError(f"unknown mechanism '{mechanism}' (choose from {', '.join(MECHANISMS)})")

@@ -39,6 +39,17 @@ def add_arguments(p):
     p.add_argument("--checkerboard-views", type=int, default=12, metavar="N",
                    help="--camera rendered: checkerboard views rendered to calibrate the intrinsics (default 12)")
     # -- end rendered images --
+    # -- designed step-1 poses (issue 15, x15) --
+    p.add_argument("--design", default=None, metavar="CRITERION",
+                   help="choose step 1's poses per locked actuator by the CRLB: a-optimal (trace), d-optimal (determinant), "
+                        "or random among the same candidates (analysis/mechanism_design.py); needs --poses")
+    p.add_argument("--poses", type=int, default=None, metavar="N", help="--design: poses per locked actuator (replaces --images-per-actuator)")
+    p.add_argument("--candidates", type=int, default=40, metavar="M", help="--design: candidate locked poses per actuator position (default 40)")
+    p.add_argument("--design-curve", default=None, metavar="COUNTS",
+                   help="--design: run the experiment for each number of poses in COUNTS (e.g. 2,3,5,8) with the criterion and with "
+                        "random choices, over --curve-seeds seeds, and print (with --out: write design_curve.json) the accuracy")
+    p.add_argument("--curve-seeds", type=int, default=5, metavar="S", help="--design-curve: seeds seed..seed+S-1 (default 5)")
+    # -- end designed poses --
     p.add_argument("--json", action="store_true", help="print the result JSON on stdout")
     p.add_argument("--out", metavar="DIR", help="write DIR/result.json and DIR/report.md")
 
@@ -76,6 +87,19 @@ def parse_distortion(text: str | None):
     return tuple(values)
 
 
+def parse_counts(text: str) -> list[int]:
+    """'2,3,5' -> [2, 3, 5]; raises CalibrationError on bad syntax."""
+    from legvision.models.errors import CalibrationError
+
+    try:
+        counts = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CalibrationError(f"--design-curve '{text}' is not a list of pose counts like 2,3,5,8") from None
+    if not counts:
+        raise CalibrationError("--design-curve lists no pose count")
+    return counts
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -96,6 +120,23 @@ def run(args) -> int:
             raise CalibrationError(f"--checkerboard-views must be at least 3 (cv2.calibrateCamera), got {args.checkerboard_views}")
         rendered = {"camera": "rendered", "distortion": parse_distortion(args.distortion), "checkerboard_views": args.checkerboard_views}
     # -- end rendered images --
+    # -- designed step-1 poses (issue 15, x15) --
+    pose_design = None
+    if args.design is not None or args.poses is not None or args.design_curve is not None:
+        from legvision.analysis.mechanism_design import check_pose_design
+
+        if args.design is None or args.poses is None and args.design_curve is None:
+            raise CalibrationError("--design and --poses go together (e.g. --design a-optimal --poses 3); --design-curve needs --design")
+        counts = parse_counts(args.design_curve) if args.design_curve is not None else [args.poses]
+        for n in counts:
+            pose_design = check_pose_design(args.design, n, args.candidates)
+        if args.design_curve is not None and rendered:
+            raise CalibrationError("--design-curve runs the geometric camera only (a rendered run takes about a minute)")
+        if args.curve_seeds < 1:
+            raise CalibrationError(f"--curve-seeds must be at least 1, got {args.curve_seeds}")
+        if args.poses is not None:
+            args.images_per_actuator = args.poses
+    # -- end designed poses --
     default_noise = 0.0 if rendered else DEFAULT_NOISE_DEG
     noise_deg = default_noise if args.noise_deg is None else args.noise_deg
     if not np.isfinite(noise_deg) or noise_deg < 0:
@@ -114,10 +155,22 @@ def run(args) -> int:
     def progress(msg):
         print(f"calibrate-mechanism: {msg}", file=sys.stderr)
 
+    if args.design_curve is not None:  # -- designed step-1 poses (issue 15, x15) --
+        from legvision.analysis.mechanism_design_curve import design_curve, design_curve_table
+
+        curve = design_curve(args.mechanism, counts, args.design, np.deg2rad(noise_deg), seed, args.curve_seeds, locations, args.pose_set,
+                             args.candidates, observed, progress)
+        if args.out:
+            from pathlib import Path
+
+            write_json_atomic(Path(args.out) / "design_curve.json", curve)
+        print(to_json_text(curve) if args.json else design_curve_table(curve))
+        return 0
+
     result = run_experiment(args.mechanism, np.deg2rad(noise_deg), seed, locations, args.images_per_actuator, args.pose_set, observed, progress,
-                            **rendered)
+                            pose_design=pose_design, **rendered)
     result = {"noise_deg": noise_deg, "seed": seed, "camera_locations": locations, "images_per_locked_actuator": args.images_per_actuator,
-              "pose_set_size": args.pose_set, **result}
+              "pose_set_size": args.pose_set, **({"design": args.design, "candidates": args.candidates} if pose_design else {}), **result}
     if args.out:
         from pathlib import Path
 

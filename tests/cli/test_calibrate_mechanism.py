@@ -42,6 +42,13 @@ def test_i4_writes_result_json_and_report(tmp_path, capsys):
         (["--camera", "rendered", "--distortion", "-0.1,0.02"], "five plumb-bob coefficients"),
         (["--camera", "rendered", "--distortion", "a,b"], "not a list of numbers"),
         (["--camera", "rendered", "--checkerboard-views", "2"], "at least 3"),
+        (["--design", "e-optimal", "--poses", "3"], "unknown design criterion 'e-optimal'"),
+        (["--design", "a-optimal", "--poses", "1"], "below the identifiability minimum of eq. (4)"),
+        (["--design", "d-optimal", "--poses", "41"], "more than the 40 candidate poses"),
+        (["--design", "a-optimal", "--poses", "5", "--candidates", "4"], "more than the 4 candidate poses"),
+        (["--poses", "3"], "--design and --poses go together"),
+        (["--design", "a-optimal", "--design-curve", "2,x"], "not a list of pose counts"),
+        (["--design", "a-optimal", "--design-curve", "2,1"], "below the identifiability minimum"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, argv, message):
@@ -60,3 +67,14 @@ def test_planar_end_to_end_writes_its_report(tmp_path, capsys):
     assert saved["max_parameter_error_mm"] < 1e-3 and saved["max_B_axis_error_mrad"] < 1e-3
     assert "planar frames" in (out / "report.md").read_text()
 
+
+
+def test_design_curve_writes_designed_and_random_rows(tmp_path, capsys):
+    out = tmp_path / "curve"
+    argv = ["calibrate-mechanism", "--mechanism", "i4", "--design", "d-optimal", "--design-curve", "2,3", "--curve-seeds", "1",
+            "--candidates", "10", "--pose-set", "6", "--seed", "0", "--json", "--out", str(out)]
+    assert main(argv) == 0
+    curve = json.loads((out / "design_curve.json").read_text())
+    assert curve == json.loads(capsys.readouterr().out)
+    assert [(r["criterion"], r["poses"]) for r in curve["rows"]] == [("d-optimal", 2), ("d-optimal", 3), ("random", 2), ("random", 3)]
+    assert all(r["joint_centre_error_rms_mm"] > 0 for r in curve["rows"])
