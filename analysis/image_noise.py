@@ -198,15 +198,6 @@ def timing_ms(seconds) -> dict:
     return {"median": float(np.median(ms)), "p90": float(np.percentile(ms, 90)), "max": float(ms.max())}
 
 
-def stderr_progress(label: str, every: int = 10):
-    """A progress callback writing 'label k/n' to stderr every `every` items and at the end."""
-    def report(k, n):
-        if k % every == 0 or k == n:
-            sys.stderr.write(f"{label} {k}/{n}\n")
-            sys.stderr.flush()
-    return report
-
-
 def closed_loop_comparison(cfg, noise_deg: float, duration: float | None = None) -> tuple[dict, dict]:
     """The default scenario servoed through rendered images, and through the geometric camera without
     noise and at `noise_deg` (the matching amplitude). Returns (summaries by name, results by name)."""

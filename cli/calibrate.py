@@ -129,6 +129,7 @@ def run_design_curve(args, cfg, seed: int, noise_deg: float) -> int:
 
     from legvision.analysis.calibration_design import candidate_problem, design_curve, plot_design_curve
     from legvision.analysis.campaign import check_campaign_inputs
+    from legvision.cli.common import claim_output_folder
     from legvision.models.io import to_json_text, write_json_atomic
 
     reps = 100 if args.reps is None else args.reps
@@ -136,9 +137,9 @@ def run_design_curve(args, cfg, seed: int, noise_deg: float) -> int:
     problem = candidate_problem(cfg.geometry, cfg.camera, args.candidates)
     counts = [c for c in (8, 12, 16, 24, 32, 48, 64) if c <= problem.n]
     say = None if args.quiet else (lambda msg: sys.stderr.write(f"calibrate --design-curve: {msg}\n"))
+    out = claim_output_folder(args.out, args)
     curve = design_curve(problem, counts, noise_deg, reps, seed, progress=say)
     curve["candidates"] = args.candidates
-    out = Path(args.out)
     write_json_atomic(out / "design_curve.json", curve)
     plot_design_curve(curve, out / "design_curve.png")
     if args.json:
@@ -195,7 +196,7 @@ def run_rendered(args, cfg, seed: int) -> int:
 
     from legvision.analysis.calibration import extremal_configurations
     from legvision.analysis.campaign import campaign_manifest, check_campaign_inputs, prepare_campaign_dir, rep_path
-    from legvision.analysis.image_noise import stderr_progress
+    from legvision.models.progress import progress_callback
     from legvision.analysis.rendered_calibration import RENDERED_MATCHED_NOISE_DEG, calibrate_from_images
     from legvision.analysis.render_media import TrackedFramesRecorder
     from legvision.cli.common import claim_output_folder
@@ -227,7 +228,7 @@ def run_rendered(args, cfg, seed: int) -> int:
 
         check_record_path(args.record)
         recorder = CalibrationRecorder(cfg, args.record, problem, then=recorder)
-    progress = None if args.quiet else stderr_progress("calibrate rendered: configuration", 8)
+    progress = progress_callback("calibrate rendered", not args.quiet, unit="configuration")
     summary, rep = calibrate_from_images(cfg, problem, args.method, noise_deg, seed, geometric_reps,
                                          progress=progress, on_frame=recorder, scene=scene)
     prepare_campaign_dir(out, manifest, 0)  # only now: a failed run leaves no folder behind
@@ -253,10 +254,11 @@ def run_several_cameras(args, cfg, seed: int) -> int:
     import numpy as np
 
     from legvision.analysis.inter_camera import calibration_campaign, multi_camera_configurations
-    from legvision.cli.common import check_output_folder
+    from legvision.cli.common import claim_output_folder
     from legvision.models.calibration_file import save_calibration
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text, write_json_atomic
+    from legvision.models.progress import progress_callback
 
     if args.camera == "rendered" or args.path != "kinematic" or args.dask_scheduler or args.design \
             or args.design_curve or args.configurations is not None:
@@ -267,15 +269,10 @@ def run_several_cameras(args, cfg, seed: int) -> int:
     reps = 1 if args.reps is None else args.reps
     if not (noise_deg >= 0 and noise_deg != float("inf")) or reps < 1:
         raise ConfigError(f"--noise-deg must be a non-negative angle and --reps at least 1, got {noise_deg}, {reps}")
-    out = Path(args.out)
-    check_output_folder(out)
+    out = claim_output_folder(args.out, args)
     problem = multi_camera_configurations(cfg.geometry, cfg.camera_models)
 
-    def progress(r, n):
-        if not args.quiet:
-            sys.stderr.write(f"\rcalibrate {problem.K} cameras: repetition {r}/{n}")
-            sys.stderr.write("\n" if r == n else "")
-
+    progress = progress_callback(f"calibrate {problem.K} cameras", not args.quiet, unit="repetition")
     summary, first = calibration_campaign(problem, noise_deg, reps, seed, progress)
     summary = {"method": "joint bundle over the cameras (eq. 39 per camera, absolute orientation, bundle)",
                "camera_names": list(cfg.camera_names), **summary}

@@ -40,7 +40,7 @@ def run(args) -> int:
         save_figures,
         table_text,
     )
-    from legvision.cli.common import check_output_folder, checked_seed, emit
+    from legvision.cli.common import checked_seed, claim_output_folder, emit
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
     from legvision.models.io import write_text_atomic
@@ -57,7 +57,7 @@ def run(args) -> int:
     if duration is not None:
         cfg = cfg.with_overrides([("scenario", "duration", duration)])
     seed = checked_seed(cfg, args.seed)
-    check_output_folder(args.out)
+    claim_output_folder(args.out, args)
     result, series = compare(cfg, controllers, settings, seed, progress=not args.json)
     result["figures"] = save_figures(result, series, args.out)
     write_text_atomic(f"{args.out}/compare.md", "```\n" + table_text(result) + "\n```\n")

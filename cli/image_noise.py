@@ -30,6 +30,7 @@ def run(args) -> int:
     from legvision.cli.common import checked_seed, claim_output_folder
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
+    from legvision.models.progress import progress_callback
 
     if args.frames < 1:
         raise ConfigError(f"--frames must be at least 1, got {args.frames}")
@@ -53,7 +54,7 @@ def run(args) -> int:
     if not poses:
         raise ConfigError("no reachable pose shows all six legs to this camera")
     scene = PosedLegsScene(cfg)
-    rec = imn.measure_frames(cfg, poses, rng, imn.stderr_progress("image-noise: frames"), scene=scene)
+    rec = imn.measure_frames(cfg, poses, rng, progress_callback("image-noise", unit="frame"), scene=scene)
     summary = imn.summarize(rec)
     full = np.array(rec.valid) & np.array(rec.fully_visible)
     errors = np.array(rec.angle)[full]
@@ -63,7 +64,7 @@ def run(args) -> int:
     a = summary["matching"]["matching_noise_deg_mean"]
     if not args.no_calibration:
         summary["calibration"] = rendered_calibration(cfg, rng, a, scene=scene,
-                                                          progress=imn.stderr_progress("image-noise: calibration"))
+                                                          progress=progress_callback("image-noise calibration", unit="repetition"))
     summary.update(frames=len(poses), seed=seed, config=cfg.source,
                    camera={"width": cfg.camera.width, "height": cfg.camera.height, "fx": cfg.camera.fx})
     if args.closed_loop:

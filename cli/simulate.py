@@ -251,12 +251,12 @@ def run(args) -> int:
     except OSError as exc:
         raise ConfigError(f"cannot write the results into {out}: {exc.strerror or exc}") from None
     if args.record:
-        from legvision.analysis.image_noise import stderr_progress
+        from legvision.models.progress import progress_callback
         from legvision.analysis.recordings import record_servo_run
 
         print(f"simulate: recording the run into {args.record}", file=sys.stderr, flush=True)
         record_servo_run(cfg, result, args.record,
-                         progress=None if args.quiet else stderr_progress("simulate --record: frame", 25))
+                         progress=progress_callback("simulate --record", not args.quiet, unit="frame"))
     if summary["status"] == "diverged":
         from legvision.models.errors import EXIT_DIVERGED
 

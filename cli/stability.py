@@ -73,6 +73,7 @@ def run(args) -> int:
     from legvision.cli.common import emit, setup
     from legvision.models.calibration_file import load_calibration
     from legvision.models.limits import check_fits
+    from legvision.models.progress import progress_callback
 
     cfg, box, seed = setup(args, _check)
     check_fits(args.samples * STABILITY_SAMPLE_BYTES, f"{args.samples} workspace samples", "--samples")
@@ -132,9 +133,7 @@ def run(args) -> int:
         drake = lin.drake_linearization_report(cfg, p_CA_hat, {"perfect": rates_perfect, "estimate": rates_est},
                                                float(goal_margins["34"][0]), settle, window, loop)
         if args.drake_rate_curve:
-            def progress(k, n):
-                sys.stderr.write(f"\rstability: Drake rate curve {k}/{n}" + ("\n" if k == n else ""))
-
+            progress = progress_callback("stability: Drake rate curve", unit="run")
             rate_curve = lin.drake_rate_curve(cfg, directions[0], radii, settle, window, loop, progress)
             drake["linearized_drake"]["rate_vs_calib_error"] = dict(rate_curve, direction_set=0)
 

@@ -23,22 +23,16 @@ def add_arguments(p):
 
 def run(args) -> int:
     from legvision.analysis.recordings import track_recording
-    from legvision.cli.common import check_output_folder
-    from legvision.cli.recorded import progress_line
+    from legvision.cli.recorded import print_summary, start_recorded_input
     from legvision.models.config import load_config
-    from legvision.models.io import to_json_text
 
     cfg = load_config(args.config, args.set)
-    check_output_folder(args.out)
-    progress = None if args.quiet else progress_line("track: frame", 25)
+    progress = start_recorded_input(args, "track", "frame")
     s = track_recording(cfg, args.input, args.out, progress=progress)
-    if args.json:
-        print(to_json_text(s), end="")
-    else:
-        print(f"{s['frames']} frames tracked, legs valid in {s['valid_frames_per_leg']} of them; "
-              f"{s['frames_per_second']:.1f} frames/s overall ({s['tracker_frames_per_second']:.1f} in the tracker)")
-        if "direction_error_deg_mean" in s:
-            print(f"  direction error against the ground truth: mean {s['direction_error_deg_mean']:.4f} deg, "
-                  f"p95 {s['direction_error_deg_p95']:.4f} deg, max {s['direction_error_deg_max']:.4f} deg")
-        print(f"  results in {args.out}/ (tracks.csv, track_summary.json)")
+    lines = [f"{s['frames']} frames tracked, legs valid in {s['valid_frames_per_leg']} of them; "
+             f"{s['frames_per_second']:.1f} frames/s overall ({s['tracker_frames_per_second']:.1f} in the tracker)"]
+    if "direction_error_deg_mean" in s:
+        lines.append(f"  direction error against the ground truth: mean {s['direction_error_deg_mean']:.4f} deg, "
+                     f"p95 {s['direction_error_deg_p95']:.4f} deg, max {s['direction_error_deg_max']:.4f} deg")
+    print_summary(args, s, lines, "tracks.csv, track_summary.json")
     return 0

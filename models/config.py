@@ -26,6 +26,7 @@ from legvision.models.camera import CameraModel, look_at, observe_legs
 from legvision.models.errors import ConfigError
 from legvision.models.gain import GainSchedule
 from legvision.models.hexapod import HexapodGeometry, table_de_stewart
+from legvision.models.io import read_text
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rpy
 
@@ -621,15 +622,7 @@ def load_config(path: str | Path | None = None, overrides=None) -> Config:
     """The configuration from `path` (TOML) over the defaults, or the defaults alone, then `overrides`."""
     if path is None:
         return merge_and_validate({}, overrides=overrides)
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read configuration {path}: {exc.strerror}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start}); save it as UTF-8") from None
+    text = read_text(path, "configuration")
     try:
         user = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

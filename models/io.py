@@ -12,8 +12,8 @@ import numpy as np
 
 from legvision.models.errors import ConfigError
 
-# Input JSON files larger than this are refused before reading (a calibration file is ~2 kB).
-MAX_JSON_BYTES = 64 * 2**20
+# Input files (JSON, TOML) larger than this are refused before reading (a calibration file is ~2 kB).
+MAX_INPUT_BYTES = 64 * 2**20
 
 
 def _jsonable(obj: Any) -> Any:
@@ -82,20 +82,26 @@ def save_figure_atomic(fig, path: str | Path, dpi: int = 110) -> Path:
     return write_bytes_atomic(path, buf.getvalue())
 
 
-def read_json(path: str | Path, what: str) -> Any:
-    """The JSON in `path`; ConfigError naming the file (and `what` it should be) if it cannot be read,
-    is larger than MAX_JSON_BYTES, is not UTF-8 text, is not valid JSON or is nested too deeply."""
+def read_text(path: str | Path, what: str) -> str:
+    """The text of the input file `path`; ConfigError naming the file (and `what` it should be) if it cannot be
+    read, is larger than MAX_INPUT_BYTES or is not UTF-8 text."""
     path = Path(path)
     try:
-        if path.stat().st_size > MAX_JSON_BYTES:
-            raise ConfigError(f"corrupt {what} {path}: larger than {MAX_JSON_BYTES // 2**20} MB")
+        if path.stat().st_size > MAX_INPUT_BYTES:
+            raise ConfigError(f"corrupt {what} {path}: larger than {MAX_INPUT_BYTES // 2**20} MB")
         data = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f"cannot read {what} {path}: {exc.strerror}") from None
     try:
-        text = data.decode("utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"corrupt {what} {path}: not UTF-8 text (byte {exc.start})") from None
+        raise ConfigError(f"corrupt {what} {path}: not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The JSON in `path` (read_text's checks); ConfigError naming the file if it is not valid JSON or is
+    nested too deeply."""
+    text = read_text(path, what)
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:

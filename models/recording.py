@@ -17,7 +17,6 @@ only to score it.
 """
 from __future__ import annotations
 
-import json
 from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from legvision.models.errors import RecordingError
+from legvision.models.io import read_json
 from legvision.models.lens import Lens
 
 BAG_SUFFIXES = (".mcap", ".db3")
@@ -56,7 +56,7 @@ class Intrinsics:
             K = np.array(data["camera_matrix"], dtype=float).reshape(3, 3)
             D = [float(d) for d in data.get("distortion_coefficients", [0.0] * 5)]
             width, height = int(data["image_width"]), int(data["image_height"])
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise RecordingError(f"{source}: not an intrinsics file ({type(exc).__name__}: {exc})") from None
         model = data.get("distortion_model", "plumb_bob")
         if model != "plumb_bob" or len(D) not in (4, 5, 8):
@@ -71,14 +71,20 @@ class Intrinsics:
 
 
 def load_intrinsics(path: str | Path) -> Intrinsics:
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except OSError as exc:
-        raise RecordingError(f"cannot read the intrinsics file {path}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise RecordingError(f"{path}: not JSON ({exc})") from None
-    return Intrinsics.from_dict(data, str(path))
+    return Intrinsics.from_dict(read_json(path, "intrinsics file"), str(path))
+
+
+class Carrier:
+    """What the carriers' readers and writers share: close() (nothing to release by default) and `with`."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 @dataclass(frozen=True)
@@ -194,9 +200,4 @@ def truth_path(path: str | Path) -> Path:
 def load_truth(path: str | Path) -> dict | None:
     """The ground truth of a simulated recording, or None (a real one)."""
     p = truth_path(path)
-    if not p.is_file():
-        return None
-    try:
-        return json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise RecordingError(f"{p}: unreadable ground truth ({exc})") from None
+    return read_json(p, "ground truth") if p.is_file() else None

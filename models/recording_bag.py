@@ -20,7 +20,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from legvision.models.errors import RecordingError
-from legvision.models.recording import ImageSample, Intrinsics, JointSample, seconds
+from legvision.models.recording import Carrier, ImageSample, Intrinsics, JointSample, seconds
 from legvision.models.recording_folder import encode_image
 
 TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
@@ -39,7 +39,7 @@ def _stamp_ns(msg) -> int:
     return int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec)
 
 
-class BagRecordingWriter:
+class BagRecordingWriter(Carrier):
     """Writes one .mcap or .db3 bag file (refuses an existing one): images, camera info, joint states."""
 
     def __init__(self, path: str | Path, intrinsics: Intrinsics, rec, jpeg_quality: int = 0):
@@ -101,14 +101,8 @@ class BagRecordingWriter:
         storage.replace(self.path)
         shutil.rmtree(self._tmp, ignore_errors=True)
 
-    def __enter__(self):
-        return self
 
-    def __exit__(self, *exc):
-        self.close()
-
-
-class BagRecordingReader:
+class BagRecordingReader(Carrier):
     """Reads a bag (an .mcap/.db3 file or a rosbag2 folder); `rec` gives the topic and joint names."""
 
     def __init__(self, path: str | Path, rec):
@@ -179,15 +173,6 @@ class BagRecordingReader:
                                      f"(names: {', '.join(have)}; set recording.joint_names)")
             pos = np.asarray(msg.position, float)
             yield JointSample(k, t, np.array([pos[have.index(n)] for n in names]))
-
-    def close(self) -> None:
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def _decode(msg, msgtype: str) -> np.ndarray | None:

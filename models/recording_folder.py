@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from legvision.models.errors import RecordingError
-from legvision.models.recording import ImageSample, Intrinsics, JointSample, load_intrinsics
+from legvision.models.recording import Carrier, ImageSample, Intrinsics, JointSample, load_intrinsics
 
 INTRINSICS, IMAGES, JOINTS = "intrinsics.json", "images.csv", "joint_states.csv"
 
@@ -37,7 +37,7 @@ def encode_image(rgb: np.ndarray, jpeg_quality: int) -> tuple[bytes, str]:
     return buf.tobytes(), suffix
 
 
-class FolderRecordingWriter:
+class FolderRecordingWriter(Carrier):
     """Writes a recording folder (refuses an existing non-empty folder); use as a context manager."""
 
     def __init__(self, path: str | Path, intrinsics: Intrinsics, joint_names, jpeg_quality: int = 0):
@@ -70,12 +70,6 @@ class FolderRecordingWriter:
         self._images.close()
         self._joints.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
 
 def _rows(path: Path):
     """(line number, row) of a CSV file after its header; RecordingError if it cannot be opened."""
@@ -94,7 +88,7 @@ def _time(text: str, where: str) -> int:
         raise RecordingError(f"{where}: time_ns {text!r} is not an integer number of nanoseconds") from None
 
 
-class FolderRecordingReader:
+class FolderRecordingReader(Carrier):
     """Reads a recording folder; `joint_names` (recording.joint_names) are the CSV columns of legs 0..5."""
 
     def __init__(self, path: str | Path, joint_names):
@@ -135,15 +129,6 @@ class FolderRecordingReader:
             if not np.all(np.isfinite(q)):
                 raise RecordingError(f"{where}: leg lengths must be finite")
             yield JointSample(k, _time(row[t_col], where), q)
-
-    def close(self) -> None:
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def _read_image(path: Path) -> np.ndarray:

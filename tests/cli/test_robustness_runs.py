@@ -192,6 +192,25 @@ def test_a_folder_in_use_is_refused_and_stale_temp_files_are_cleaned(tmp_path):
     assert not stale.exists()
 
 
+@pytest.mark.parametrize("args", [
+    ["compare", "--quick"],
+    ["calibrate", "--design-curve", "--reps", "1"],
+    ["calibrate", "--config", str(Path(__file__).parents[2] / "examples/configs/two_cameras.toml")],
+    ["track", "--input", "no_such.mcap"],
+    ["calibrate", "--input", "no_such.mcap"],
+])
+def test_every_command_locks_its_output_folder(tmp_path, args):
+    """compare, --design-curve, several cameras and the --input commands claim --out as the others do: a folder
+    another run holds is refused before any work (and before the input is even opened)."""
+    import fcntl
+
+    out = tmp_path / "o"
+    out.mkdir()
+    with open(out / ".legvision.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        one_line(legvision(*args, "--out", out), 2, "in use by another legvision run")
+
+
 def test_a_refined_estimate_stopped_at_its_iteration_cap_says_so(tmp_path):
     """At 1 deg of noise the bundle adjustment uses all its iterations (issue 17: 20-34x above its bound)."""
     proc = legvision("calibrate", "--method", "refined", "--noise-deg", "1", "--quiet", "--json", "--out", tmp_path / "o")

@@ -120,7 +120,7 @@ def test_latin1_configuration_gives_one_line(tmp_path):
     path = tmp_path / "latin1.toml"
     path.write_bytes("# caméra\n[noise]\nseed = 1\n".encode("latin-1"))
     r = run_cli("info", "--config", str(path))
-    assert r.returncode == 2 and "not a UTF-8 text file" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert r.returncode == 2 and "not UTF-8 text" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[2] / "examples" / "configs"
