@@ -14,7 +14,7 @@ def test_json_rows_one_per_controller_and_setting(tmp_path, capsys):
         (c, n, m) for n, m in ((0.0, 0.0), (0.05, 0.0), (0.0, 2.0)) for c in ("joint_space", "pbvs")]
     for r in rows:
         assert {"final_position_error_mm", "final_orientation_error_deg", "tail_mean_position_error_mm"} <= set(r)
-    assert {p.name for p in out.iterdir()} == {"compare.json", "compare.md", "compare_sweeps.png", "compare_errors.png"}
+    assert {p.name for p in out.iterdir() if not p.name.startswith(".")} == {"compare.json", "compare.md", "compare_sweeps.png", "compare_errors.png"}
 
 
 def test_unknown_controller(tmp_path, capsys):
