@@ -53,6 +53,7 @@ def benchmark_bare_plant(cfg, duration: float = 10.0) -> dict:
         "duration_s": float(duration),
         "time_step_s": run.time_step,
         "wall_time_s": run.wall_time_s,
+        "cpu_time_s": run.cpu_time_s,
         "real_time_factor": float(duration / run.wall_time_s),
         "time_per_step_ms": 1e3 * run.wall_time_s / steps,
         "final_constraint_violation_m": float(run.constraint_violation[-1]),
@@ -95,7 +96,8 @@ def measure_actuation(cfg, speed: float = 0.02, duration: float = 5.0) -> dict:
 
 
 def time_control_step(cfg, steps: int) -> dict:
-    """Mean wall time (ms) of one camera sample, one direction estimate and one servo update, at a pose near the goal."""
+    """Mean wall time (ms) of one camera sample, one direction estimate and one servo update, at a pose near the goal,
+    and the same in process CPU time (`*_cpu_ms`)."""
     g, cam = cfg.geometry, cfg.camera
     start, goal = scenario_poses(cfg)
     X = pose_between(start, goal, 0.5)
@@ -114,12 +116,12 @@ def time_control_step(cfg, steps: int) -> dict:
                         ("desired_leg_directions", desired_leg_directions(g, cam, goal).reshape(18)), ("leg_lengths", q)):
         controller.GetInputPort(name).FixValue(controller_context, value)
 
-    def mean_ms(fn) -> float:
+    def mean_ms(fn) -> tuple[float, float]:
         fn()
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         for _ in range(steps):
             fn()
-        return 1e3 * (time.perf_counter() - t0) / steps
+        return 1e3 * (time.perf_counter() - t0) / steps, 1e3 * (time.process_time() - c0) / steps
 
     edges = obs.edges.reshape(36).copy()
 
@@ -132,22 +134,23 @@ def time_control_step(cfg, steps: int) -> dict:
     poses = AbstractValue.Make([RigidTransform(), X.to_drake()])
     lengths = q.copy()
 
-    camera_state = camera_context.Clone().get_mutable_state()
+    camera_state = camera.AllocateDiscreteVariables()
 
     def sample():
         camera.GetInputPort("body_poses").FixValue(camera_context, poses)
-        camera.CalcForcedUnrestrictedUpdate(camera_context, camera_state)  # one sample, as the periodic event takes it
+        camera.CalcForcedDiscreteVariableUpdate(camera_context, camera_state)  # one sample, as the periodic event takes it
 
     def servo():
         lengths[0] += 1e-12
         controller.GetInputPort("leg_lengths").FixValue(controller_context, lengths)
         controller.EvalUniquePeriodicDiscreteUpdate(controller_context)
 
-    camera_ms = mean_ms(sample)
-    estimator_ms = mean_ms(estimate)
-    controller_ms = mean_ms(servo)
+    (camera_ms, camera_cpu), (estimator_ms, estimator_cpu), (controller_ms, controller_cpu) = (
+        mean_ms(sample), mean_ms(estimate), mean_ms(servo))
     return {"camera_sample_ms": camera_ms, "direction_estimate_ms": estimator_ms, "servo_update_ms": controller_ms,
-            "control_step_ms": camera_ms + estimator_ms + controller_ms}
+            "control_step_ms": camera_ms + estimator_ms + controller_ms,
+            "camera_sample_cpu_ms": camera_cpu, "direction_estimate_cpu_ms": estimator_cpu,
+            "servo_update_cpu_ms": controller_cpu, "control_step_cpu_ms": camera_cpu + estimator_cpu + controller_cpu}
 
 
 def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = True, progress=None) -> dict:
@@ -201,9 +204,10 @@ def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = 
 
 def benchmark_plant_only(cfg, duration: float = 10.0) -> dict:
     """The MultibodyPlant alone (constant desired state, no Python system) over `duration`: the floor of the bare plant."""
-    wall = run_plant_only(cfg, duration)
+    wall, cpu = run_plant_only(cfg, duration, cpu_time=True)
     steps = int(round(duration / cfg.simulation.time_step))
-    return {"wall_time_s": wall, "time_per_step_ms": 1e3 * wall / steps, "real_time_factor": duration / wall}
+    return {"wall_time_s": wall, "time_per_step_ms": 1e3 * wall / steps, "real_time_factor": duration / wall,
+            "cpu_time_s": cpu, "cpu_time_per_step_ms": 1e3 * cpu / steps}
 
 
 def benchmark_refined_calibration(cfg, reps: int = 5, noise_deg: float = 0.05, seed: int = 0) -> dict:

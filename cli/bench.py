@@ -77,19 +77,23 @@ def run(args) -> int:
     if args.out:
         claim_output_folder(args.out, args)
     closed, bare, alone = None, None, None
+    cpu = {"closed": math.inf, "bare": math.inf, "alone": math.inf}  # best CPU time of each (the machine may be shared)
     for k in range(args.repeat):
         sys.stderr.write(f"bench: closed loop, run {k + 1}/{args.repeat} ({duration:g} s simulated)\n")
         s = simulate_closed_loop(cfg.with_overrides([("scenario", "duration", duration)])).summary
         if closed is None or s["wall_time_s"] < closed["wall_time_s"]:
             closed = s
+        cpu["closed"] = min(cpu["closed"], s["cpu_time_s"])
         sys.stderr.write(f"bench: bare plant, run {k + 1}/{args.repeat}\n")
         b = benchmark_bare_plant(cfg, duration)
         if bare is None or b["wall_time_s"] < bare["wall_time_s"]:
             bare = b
+        cpu["bare"] = min(cpu["bare"], b["cpu_time_s"])
         sys.stderr.write(f"bench: plant alone, run {k + 1}/{args.repeat}\n")
         a = benchmark_plant_only(cfg, duration)
         if alone is None or a["wall_time_s"] < alone["wall_time_s"]:
             alone = a
+        cpu["alone"] = min(cpu["alone"], a["cpu_time_s"])
     sys.stderr.write("bench: LeafSystem control step timings\n")
     steps = time_control_step(cfg, args.steps)
     sys.stderr.write(f"bench: refined calibration, {args.refined_reps} data sets, fast and reference\n")
@@ -121,6 +125,12 @@ def run(args) -> int:
         "closed_loop_over_bare_plant": closed["wall_time_s"] / bare["wall_time_s"],
         "bare_plant_over_plant_only": bare["wall_time_s"] / alone["wall_time_s"],
         "control_step_over_plant_step": steps["control_step_ms"] / alone["time_per_step_ms"],
+        "closed_loop_over_bare_plant_cpu": cpu["closed"] / cpu["bare"],
+        "bare_plant_over_plant_only_cpu": cpu["bare"] / cpu["alone"],
+        "control_step_over_plant_step_cpu": steps["control_step_cpu_ms"] / (1e3 * cpu["alone"] / round(duration / closed["time_step_s"])),
+        "closed_loop_cpu_time_s": cpu["closed"],
+        "bare_plant_cpu_time_s": cpu["bare"],
+        "plant_only_cpu_time_s": cpu["alone"],
         "refined_speedup": refined["speedup"],
         "scan_dinv_poses_per_s": scans["dinv_poses_per_s"],
         "scan_n_poses_per_s": scans["n_poses_per_s"],
@@ -181,6 +191,9 @@ def run(args) -> int:
         print(f"plant alone ({duration:g} s): {result['plant_only_wall_time_s']:.3f} s wall, {result['plant_step_ms']:.3f} ms per step; "
               f"closed loop / bare plant {result['closed_loop_over_bare_plant']:.2f}, bare plant / plant alone "
               f"{result['bare_plant_over_plant_only']:.2f}, control step / plant step {result['control_step_over_plant_step']:.2f}")
+        print(f"in CPU time: closed loop / bare plant {result['closed_loop_over_bare_plant_cpu']:.2f}, bare plant / plant alone "
+              f"{result['bare_plant_over_plant_only_cpu']:.2f}, control step / plant step "
+              f"{result['control_step_over_plant_step_cpu']:.2f}")
         print(f"refined calibration: {refined['fast_ms_per_rep']:.1f} ms per repetition against {refined['reference_ms_per_rep']:.1f} "
               f"(reference), {refined['speedup']:.1f}x; estimates within {refined['max_estimate_difference_m']:.1e} m; RMS/CRLB "
               f"{refined['rms_over_crlb_fast']:.4f} (reference {refined['rms_over_crlb_reference']:.4f})")

@@ -25,6 +25,7 @@ class PlantRun:
     platform_poses: list  # n Pose X_WE
     wall_time_s: float  # time spent in AdvanceTo
     time_step: float
+    cpu_time_s: float = 0.0  # the same, process CPU time
 
 
 def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: Pose | None = None,
@@ -60,20 +61,22 @@ def run_bare_plant(cfg, leg_velocity=np.zeros(6), duration: float = 1.0, X_WE0: 
         rows["pose"].append(hexapod.platform_pose(context))
 
     sample()
-    wall = 0.0
+    wall, cpu = 0.0, 0.0
     for k in range(1, n + 1):
+        start_cpu = time.process_time()
         start = time.perf_counter()
         simulator.AdvanceTo(min(k * period, duration))
         wall += time.perf_counter() - start
+        cpu += time.process_time() - start_cpu
         sample()
     return PlantRun(np.array(rows["t"]), np.array(rows["q"]), np.array(rows["target"]),
-                    np.array(rows["violation"]), rows["pose"], wall, dt)
+                    np.array(rows["violation"]), rows["pose"], wall, dt, cpu)
 
 
-def run_plant_only(cfg, duration: float = 1.0) -> float:
+def run_plant_only(cfg, duration: float = 1.0, cpu_time: bool = False):
     """Wall time (s) of one AdvanceTo(duration) of the MultibodyPlant alone holding the home pose: the PD desired
     state [q_home, 0] from a ConstantVectorSource, no Python system in the diagram (what `run_bare_plant` costs
-    without its actuation)."""
+    without its actuation). With cpu_time: (wall time, process CPU time)."""
     builder = DiagramBuilder()
     plant, _, parts = build_hexapod_plant(builder, cfg)
     q_home = np.array([j.get_default_translation() for j in parts["prismatic_joints"]])
@@ -81,6 +84,9 @@ def run_plant_only(cfg, duration: float = 1.0) -> float:
     builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
     simulator = Simulator(builder.Build())
     simulator.Initialize()
+    start_cpu = time.process_time()
     start = time.perf_counter()
     simulator.AdvanceTo(duration)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    cpu = time.process_time() - start_cpu
+    return (wall, cpu) if cpu_time else wall

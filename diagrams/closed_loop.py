@@ -10,7 +10,7 @@ them with the summary of docs/simulate.md.
 
 What changes from one run to the next lives in the context, not in the built systems: the goal
 (DesiredLegDirections' parameter), the ^cA_i estimate and the gain schedule (LegServoController's
-parameters), the noise amplitude and seed (LegCamera's parameter; its random generator is state).
+parameters), the noise amplitude and seed (LegCamera's parameter; the index of its next noise draw is state).
 So one `build_closed_loop` serves every run with the same robot, camera, servoed legs and plant
 settings (`run_structure`): `new_run_context` then `run_and_log`, or `simulate_closed_loop(loop=...)`.
 

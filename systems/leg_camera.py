@@ -3,20 +3,21 @@
 A thin Drake shell over `models.measurement.measure_leg_edges` (eq. 15-16 of the 2006 paper plus
 the noise model of Section VI-A), so the Drake path and the kinematic path of the calibration use
 the same function and the same random stream. The noise amplitude and the seed are parameters of
-the context and the random generator is part of its state: one built camera serves many runs.
+the context, the index of the next sample is part of its state and the seed's stream of draws
+(models.noise.NoiseStream) a cache entry of it: one built camera serves many runs.
 """
 from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex, ValueProducer
 
 from legvision.models.camera import CameraModel
 from legvision.models.errors import ConfigError
 from legvision.models.hexapod import HexapodGeometry
-from legvision.models.measurement import measure_leg_edges
-from legvision.models.pose import Pose
+from legvision.models.measurement import LegEdgeMeasurement
+from legvision.models.noise import NoiseStream
 
 
 def _check_noise(noise_deg: float, seed: int) -> None:
@@ -45,8 +46,10 @@ class LegCamera(LeafSystem):
     `leg_visibility` (6: 1.0 visible, 0.0 not) and `leg_edges_pixels` (36: the same lines l in
     pixels, (l0, l1) unit, zeros where not visible; computed from the held edges when asked for).
     The first sample is taken at initialization. Context: numeric parameter (noise_deg, seed)
-    (`set_noise`); abstract state: the np.random.Generator; `CalcForcedUnrestrictedUpdate` takes
-    one sample now.
+    (`set_noise`); discrete state: the held sample and the index k of the next one; cache: the
+    seed's NoiseStream, sample k drawing its k-th block (what the k-th measure_leg_edges call on one
+    np.random.default_rng(seed) draws). The samples are discrete updates (a Generator in the
+    state would be deep-copied at every sample); `CalcForcedDiscreteVariableUpdate` takes one sample now.
     """
 
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel, noise_deg: float,
@@ -55,22 +58,25 @@ class LegCamera(LeafSystem):
         _check_noise(noise_deg, seed)
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigError(f"camera rate must be positive, got {rate_hz} Hz")
-        self._geometry = geometry
         self._camera = camera
+        self._measurement = LegEdgeMeasurement(geometry, camera)
         self._body = int(platform_body_index)
         self.period = 1.0 / float(rate_hz)
         self._noise_index = self.DeclareNumericParameter(BasicVector([float(noise_deg), float(seed)]))
-        self._rng_index = self.DeclareAbstractState(AbstractValue.Make(np.random.default_rng(int(seed))))
+        self._stream = self.DeclareCacheEntry(
+            "noise_stream", ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_stream),
+            prerequisites_of_calc={self.numeric_parameter_ticket(NumericParameterIndex(self._noise_index))})
         self._poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._edges_index = self.DeclareDiscreteState(36)
         self._visibility_index = self.DeclareDiscreteState(6)
+        self._next_index = self.DeclareDiscreteState(1)  # k of the next sample (its draws in the stream)
         self.DeclareStateOutputPort("leg_edges", self._edges_index)
         self.DeclareVectorOutputPort("leg_edges_pixels", 36, self._calc_pixels,
                                      prerequisites_of_calc={self.discrete_state_ticket(self._edges_index),
                                                             self.discrete_state_ticket(self._visibility_index)})
         self.DeclareStateOutputPort("leg_visibility", self._visibility_index)
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
-        self.DeclareForcedUnrestrictedUpdateEvent(self._sample)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclareForcedDiscreteUpdateEvent(self._sample)
         # Samples at 0 (initialization), then period + phase, 2 period + phase, ... (offset 0 would
         # sample t = 0 twice). The small phase keeps each sample strictly after the plant step of the
         # same tick: k * period and the plant's m * time_step differ by rounding at some ticks (0.14,
@@ -78,7 +84,7 @@ class LegCamera(LeafSystem):
         # that step depending on the tick.
         if not 0.0 <= phase_s < self.period:
             raise ConfigError(f"camera phase must lie in [0, {self.period}) s, got {phase_s}")
-        self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, self.period + phase_s, self._sample)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, self.period + phase_s, self._sample)
 
     def set_noise(self, context, noise_deg: float, seed: int) -> None:
         """Set this run's noise amplitude (deg) and seed in `context` (this system's own context)."""
@@ -99,18 +105,23 @@ class LegCamera(LeafSystem):
             pixels[seen] = self._camera.line_to_pixels(edges[seen].reshape(-1, 3)).reshape(-1, 2, 3)
         output.SetFromVector(pixels.reshape(36))
 
-    def _initialize(self, context, state):
-        _, seed = self.noise(context)
-        state.get_mutable_abstract_state(self._rng_index).set_value(np.random.default_rng(seed))
-        self._sample(context, state)
+    def _calc_stream(self, context, value):
+        value.set_value(NoiseStream(self.noise(context)[1]))
 
-    def _sample(self, context, state):
-        """One measurement at the current platform pose; draws from the generator in `state` (a copy of the context's)."""
+    def _initialize(self, context, discrete):
+        discrete.set_value(self._next_index, [0.0])
+        self._measure(context, discrete, 0)
+
+    def _sample(self, context, discrete):
+        """One measurement at the current platform pose, with the next draws of the stream."""
+        self._measure(context, discrete, int(context.get_discrete_state(self._next_index).GetAtIndex(0)))
+
+    def _measure(self, context, discrete, k: int):
         X = self._poses_port.Eval(context)[self._body]
-        noise_deg, _ = self.noise(context)
-        rng = state.get_mutable_abstract_state(self._rng_index).get_mutable_value()
-        obs = measure_leg_edges(self._geometry, self._camera, Pose(X.rotation().matrix(), X.translation()),
-                                float(np.deg2rad(noise_deg)), rng)
-        discrete = state.get_mutable_discrete_state()
-        discrete.set_value(self._edges_index, obs.edges.reshape(36))
-        discrete.set_value(self._visibility_index, obs.visible.astype(float))
+        noise_deg = context.get_numeric_parameter(self._noise_index).GetAtIndex(0)
+        amplitude = float(np.deg2rad(noise_deg))
+        draws = self._stream.Eval(context).draws(k) if amplitude != 0.0 else None
+        edges, visible = self._measurement.measure(X.rotation().matrix(), X.translation(), amplitude, draws)
+        discrete.set_value(self._edges_index, edges.reshape(36))
+        discrete.set_value(self._visibility_index, visible.astype(float))
+        discrete.set_value(self._next_index, [k + 1.0])

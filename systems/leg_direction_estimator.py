@@ -7,7 +7,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from legvision.models.camera import CameraModel
 from legvision.models.hexapod import HexapodGeometry
-from legvision.models.lines import axis_from_edges, direction_from_edges
+from legvision.models.lines import axis_from_edges
 
 # Edges closer to parallel than this (|h^e1 x h^e2|) give no usable vanishing point.
 MIN_EDGE_CROSS = 1e-6
@@ -25,12 +25,28 @@ def estimate_leg_directions(e1: np.ndarray, e2: np.ndarray, visible: np.ndarray,
 
     up_C: the base's up axis in C, the sign reference (every leg of this robot goes upwards from
     A_i to B_i), so the result does not depend on the order or orientation of the edges.
+    The arithmetic of valid_edge_pairs and models.lines.direction_from_edges (the same bits), on the
+    six legs at once with the vectors as the columns of (3, 6) arrays (the per-sample path).
     """
-    valid = valid_edge_pairs(e1, e2, visible)
-    u = np.zeros((6, 3))
-    if valid.any():
-        u[valid] = direction_from_edges(e1[valid], e2[valid], up_C)
-    return u, valid
+    a, b = e1.T, e2.T
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cross_sq = _sum3(a * a) * _sum3(b * b) - _sum3(a * b) ** 2
+        valid = visible & np.isfinite(cross_sq) & (cross_sq > MIN_EDGE_CROSS**2)
+        c = a[_P1] * b[_P2] - a[_P2] * b[_P1]
+        n = np.sqrt(_sum3(c * c))
+        u = c / np.where(n > 0, n, 1.0)
+        s = np.sign(_sum3(u * up_C[:, None]))
+        u = (u * np.where(s == 0, 1.0, s)).T
+    return np.where(valid[:, None], u, 0.0), valid
+
+
+# Row permutations of (3, n) arrays: a x b = a[_P1] * b[_P2] - a[_P2] * b[_P1] (models.so3.cross's products).
+_P1, _P2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+def _sum3(v: np.ndarray) -> np.ndarray:
+    """Column sums of v (3, n), in the order np.sum(axis=-1) adds a (6, 3) array's rows: (x + y) + z."""
+    return (v[0] + v[1]) + v[2]
 
 
 def estimate_leg_axes(e1: np.ndarray, e2: np.ndarray, valid: np.ndarray, up_C: np.ndarray, radius: float) -> np.ndarray:

@@ -21,6 +21,7 @@ from legvision.models.constrained_servo import (
 from legvision.models.errors import ConfigError, KinematicsError
 from legvision.models.gain import GainSchedule
 from legvision.models.hexapod import HexapodGeometry
+from legvision.models.so3 import skew
 from legvision.models.vision_kinematics import leg_errors, leg_velocity_command, servo_twist
 
 # The `servo_status` output: ServoStatus(code, legs_used, gain), code one of STATUS_*.
@@ -115,6 +116,41 @@ def servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule, u_desired
                      sol.solve_time_s, sol.active, sol.progress)
 
 
+def classic_servo_step(u_C, u_desired_C, q, p_CA, servoed, gain: GainSchedule, rcond: float = 1e-9) -> ServoStep:
+    """`servo_step` for the classic law without a target rate (eq. 20, 27, 29-32), in fewer array operations: the
+    per-sample path of the controller. Equal to servo_step to rounding (the same statuses; q_dot, E, tau_c to
+    ~1e-12 relative): with S = [u_di]x, e_i = u_i x u_di = -S u_i (eq. 20) and N_i^T = -[u_di]x M_i^T =
+    (1/q_i)[K_i, -K_i [B_i]x], K_i = S (I - u_i u_i^T) = S - (S u_i) u_i^T, B_i = A_i + q_i u_i (eq. 27, 29);
+    tau_c = -(N^T)^+ lambda E by the SVD and rank test of models.vision_kinematics.servo_twist (eq. 31);
+    q_dot_i = -u_i . (v + omega x A_i), D_inv tau_c of eq. (13) for every leg (eq. 32).
+    """
+    n = int(np.count_nonzero(servoed))
+    zero = np.zeros(6)
+    if n < 3:
+        return ServoStep(zero, np.zeros((6, 3)), zero, STATUS_TOO_FEW_LEGS, n, 0.0)
+    every = n == 6
+    u, ud, A, qs = (u_C, u_desired_C, p_CA, q) if every else (u_C[servoed], u_desired_C[servoed], p_CA[servoed], q[servoed])
+    S = skew(ud)
+    c = (S @ u[:, :, None])[:, :, 0]  # u_di x u_i
+    E = -c if every else np.zeros((6, 3))
+    if not every:
+        E[servoed] = -c
+    lam = gain(float(np.abs(c).max()))
+    K = S - c[:, :, None] * u[:, None, :]
+    N_T = np.empty((n, 3, 6))
+    N_T[:, :, :3] = K
+    N_T[:, :, 3:] = -K @ skew(A + qs[:, None] * u)
+    N_T /= qs[:, None, None]
+    U, sv, Vt = np.linalg.svd(N_T.reshape(3 * n, 6), full_matrices=False)
+    if sv[-1] < rcond * max(sv[0], 1e-300):
+        return ServoStep(zero, E, zero, STATUS_SINGULAR, n, lam)
+    tau_c = (Vt.T @ ((U.T @ (lam * c.reshape(-1))) / sv))  # -(N^T)^+ lambda E, E = -c
+    w0, w1, w2 = tau_c[3:]
+    W = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+    q_dot = -np.add.reduce(u_C * (tau_c[:3] + p_CA @ W.T), axis=1)
+    return ServoStep(q_dot, E, tau_c, STATUS_OK, n, lam)
+
+
 class LegServoController(LeafSystem):
     """The control law q_dot = -lambda D_inv (N^T)^+ E (eq. 32), sampled at the camera rate.
 
@@ -207,19 +243,26 @@ class LegServoController(LeafSystem):
         valid = self._validity_port.Eval(context) > 0.5
         u_d = self._desired_port.Eval(context).reshape(6, 3)
         last = context.get_discrete_state(self._last_u_index).get_value().reshape(6, 3)
-        known = np.where(np.any(last != 0.0, axis=1)[:, None], last, u_d)
-        u_used = np.where(valid[:, None], u, known)
+        if valid.all():
+            u_used = u
+        else:
+            known = np.where(np.any(last != 0.0, axis=1)[:, None], last, u_d)
+            u_used = np.where(valid[:, None], u, known)
         q = self._lengths_port.Eval(context) if self._use_joint_sensors else self._q_med
         p_CA = context.get_numeric_parameter(self._p_CA_index).get_value().reshape(6, 3)
         rates = self._rates_port.Eval(context).reshape(6, 3) if self._rates_port.HasValue(context) else None
-        q_stroke = None
-        if self._law is not None and not self._use_joint_sensors:
-            q_stroke = self._lengths_port.Eval(context)  # the band needs the encoders even without eq. (27)'s q_i
-        step = servo_step(u_used, u_d, q, p_CA, self._selected & valid, self.gain(context), rates,
-                          self._law, self._limits, self._singularity_measure, q_stroke)
+        if self._law is None and rates is None:
+            step = classic_servo_step(u_used, u_d, q, p_CA, self._selected & valid, self.gain(context))
+        else:
+            q_stroke = None
+            if self._law is not None and not self._use_joint_sensors:
+                q_stroke = self._lengths_port.Eval(context)  # the band needs the encoders even without eq. (27)'s q_i
+            step = servo_step(u_used, u_d, q, p_CA, self._selected & valid, self.gain(context), rates,
+                              self._law, self._limits, self._singularity_measure, q_stroke)
         discrete_state.set_value(self._command_index, step.q_dot)
         discrete_state.set_value(self._error_index, step.E.reshape(18))
         discrete_state.set_value(self._twist_index, step.tau_c)
         discrete_state.set_value(self._status_index, np.array([step.status, step.legs_used, step.gain]))
-        discrete_state.set_value(self._qp_index, np.array([step.solve_time_s, step.active_constraints, step.progress]))
+        if self._law is not None:
+            discrete_state.set_value(self._qp_index, np.array([step.solve_time_s, step.active_constraints, step.progress]))
         discrete_state.set_value(self._last_u_index, u_used.reshape(18))

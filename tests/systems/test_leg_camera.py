@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import InitializeParams, Simulator
 
 from legvision.models.errors import ConfigError
 from legvision.models.measurement import measure_leg_edges
@@ -85,3 +85,26 @@ def test_bad_arguments(cfg):
         LegCamera(cfg.geometry, cfg.camera, -1.0, 50.0, 0, 1)
     with pytest.raises(ConfigError):
         LegCamera(cfg.geometry, cfg.camera, 0.0, 0.0, 0, 1)
+
+
+def test_samples_follow_one_generator_of_the_seed_and_contexts_keep_their_own_stream(cfg):
+    """Sample k draws what the k-th measure_leg_edges call on default_rng(seed) draws; a cloned context continues
+    its own copy of the stream (the stream index is state of the context, not of the system)."""
+    cam, context, pose = make(cfg, noise_deg=0.1, seed=4)
+    sim = Simulator(cam, context)
+    sim.Initialize()
+    rng = np.random.default_rng(4)
+    for k in range(4):
+        if k:
+            sim.AdvanceTo(0.02 * k + 0.001)
+        want = measure_leg_edges(cfg.geometry, cfg.camera, pose, np.deg2rad(0.1), rng).edges
+        np.testing.assert_allclose(cam.GetOutputPort("leg_edges").Eval(context).reshape(6, 2, 3), want, rtol=0, atol=1e-15)
+        if k == 1:
+            twin = context.Clone()
+    twin_sim = Simulator(cam, twin)
+    twin_sim.Initialize(InitializeParams(suppress_initialization_events=True))
+    twin_sim.AdvanceTo(0.041)  # its sample 2, drawn from its own stream: the one context's sample 2
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        want = measure_leg_edges(cfg.geometry, cfg.camera, pose, np.deg2rad(0.1), rng).edges
+    np.testing.assert_allclose(cam.GetOutputPort("leg_edges").Eval(twin).reshape(6, 2, 3), want, rtol=0, atol=1e-15)

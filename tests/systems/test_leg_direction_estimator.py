@@ -73,3 +73,21 @@ def test_two_contexts_keep_their_own_estimates(cfg):
     for context, u_C in [*zip(contexts, truths), *zip(contexts[::-1], truths[::-1])]:
         np.testing.assert_allclose(est.GetOutputPort("leg_directions").Eval(context).reshape(6, 3), u_C, atol=1e-12)
         np.testing.assert_array_equal(est.GetOutputPort("leg_validity").Eval(context), np.ones(6))
+
+
+def test_estimate_is_the_composition_of_valid_edge_pairs_and_eq_17_bit_for_bit(rng):
+    """estimate_leg_directions against the functions it replaces on the per-sample path, degenerate pairs included."""
+    from legvision.models.lines import direction_from_edges
+    from legvision.systems.leg_direction_estimator import estimate_leg_directions, valid_edge_pairs
+
+    for k in range(2000):
+        e1, e2, up = rng.normal(size=(6, 3)), rng.normal(size=(6, 3)), rng.normal(size=3)
+        e2[k % 6] = 3.0 * e1[k % 6]  # parallel edges
+        e1[(k + 1) % 6] = np.nan if k % 2 else 0.0
+        visible = rng.uniform(size=6) > 0.2
+        valid = valid_edge_pairs(e1, e2, visible)
+        want = np.zeros((6, 3))
+        if valid.any():
+            want[valid] = direction_from_edges(e1[valid], e2[valid], up)
+        u, got_valid = estimate_leg_directions(e1, e2, visible, up)
+        assert np.array_equal(got_valid, valid) and np.array_equal(u, want)

@@ -197,3 +197,29 @@ def test_singular_interaction_matrix_stops_with_a_status_not_a_crash(cfg):
     context = ctrl.CreateDefaultContext()
     out = update(ctrl, context, u_same, np.ones(6), ud_same, q_same)
     assert out["servo_status"][0] == STATUS_SINGULAR and np.all(out["leg_velocity_command"] == 0)
+
+
+def test_classic_servo_step_equals_servo_step(cfg, rng):
+    """The controller's per-sample path (classic law, fixed target) against servo_step: same statuses, legs, gain and,
+    to rounding, command, error and twist; on random poses, leg subsets, ^cA_i errors and gain schedules."""
+    from legvision.systems.leg_servo_controller import classic_servo_step
+
+    u_d = desired_leg_directions(cfg.geometry, cfg.camera, cfg.goal_pose())
+    statuses = set()
+    for k in range(400):
+        u_C, q = camera_view(cfg, near_goal_pose(cfg, rng.uniform(0.0, 1.0)))
+        servoed = rng.uniform(size=6) > 0.2
+        gain = GainSchedule(rng.uniform(0.5, 2.0), bool(k % 2))
+        A = p_CA(cfg) + rng.normal(size=(6, 3)) * 1e-3
+        want, got = servo_step(u_C, u_d, q, A, servoed, gain), classic_servo_step(u_C, u_d, q, A, servoed, gain)
+        assert (got.status, got.legs_used) == (want.status, want.legs_used)
+        assert got.gain == pytest.approx(want.gain, rel=1e-14, abs=0)
+        for name in ("q_dot", "E", "tau_c"):
+            a, b = getattr(want, name), getattr(got, name)
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-11 * max(np.abs(a).max(), 1e-300))
+        statuses.add(want.status)
+    assert statuses == {STATUS_OK, STATUS_TOO_FEW_LEGS}
+    X = near_goal_pose(cfg, 0.5)
+    u_C, q = camera_view(cfg, X)
+    same = (np.repeat(u_C[:1], 6, axis=0), np.repeat(u_d[:1], 6, axis=0), np.full(6, q[0]), np.repeat(p_CA(cfg)[:1], 6, axis=0))
+    assert classic_servo_step(*same, np.ones(6, dtype=bool), GainSchedule(1.0)).status == STATUS_SINGULAR
