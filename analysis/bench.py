@@ -240,17 +240,26 @@ def benchmark_refined_calibration(cfg, reps: int = 5, noise_deg: float = 0.05, s
 
 
 def benchmark_scans(cfg, resolution: int = 7) -> dict:
-    """Poses per second of the D_inv and N^T scans (analysis/singularity.py) over the default box, and of eigvalsh
-    alone on the D_inv Gram matrices (the LAPACK floor of both scans)."""
+    """Poses per second of the D_inv and N^T scans (analysis/singularity.py, its compiled kernels) over the default box,
+    and of numpy's eigvalsh alone on the D_inv Gram matrices (the LAPACK floor of the numpy path the kernels replace)."""
     g, cam = cfg.geometry, cfg.camera
     R, p, _ = pose_grid(default_box(g), resolution)
-    _, _, seconds = scan_measures(g, cam, R, p, measures=("D_inv_camera", "N_camera"), legs=list(cfg.controller.legs))
+    scan_measures(g, cam, R[:1], p[:1], measures=("D_inv_camera", "N_camera"))  # compiles the kernels if not cached
+    legs = list(cfg.controller.legs)
+    _, _, seconds = scan_measures(g, cam, R, p, measures=("D_inv_camera", "N_camera"), legs=legs)
+    cpu = {}
+    for m in ("D_inv_camera", "N_camera"):  # the same in process CPU time, one measure at a time
+        c0 = time.process_time()
+        scan_measures(g, cam, R, p, measures=(m,), legs=legs)
+        cpu[m] = time.process_time() - c0
     G = d_inv_gram(camera_leg_directions(camera_leg_map(g, cam), R, p)[1], cam.X_CW.apply(g.p_WA))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     np.linalg.eigvalsh(G)
-    eig = time.perf_counter() - t0
+    eig, eig_cpu = time.perf_counter() - t0, time.process_time() - c0
     return {"poses": len(p), "dinv_poses_per_s": len(p) / seconds["D_inv_camera"],
-            "n_poses_per_s": len(p) / seconds["N_camera"], "eigvalsh_only_poses_per_s": len(p) / eig}
+            "n_poses_per_s": len(p) / seconds["N_camera"], "eigvalsh_only_poses_per_s": len(p) / eig,
+            "dinv_cpu_poses_per_s": len(p) / cpu["D_inv_camera"], "n_cpu_poses_per_s": len(p) / cpu["N_camera"],
+            "eigvalsh_only_cpu_poses_per_s": len(p) / eig_cpu}
 
 
 def benchmark_batched_loop(cfg, runs: int = 1000, noise_deg: float = 0.05, duration: float | None = None) -> dict:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from legvision.analysis.singularity_kernels import d_inv_scan, n_scan
 from legvision.analysis.stability import WorkspaceBox, sample_reachable_poses
 from legvision.models.camera import CameraModel
 from legvision.models.errors import ConfigError
@@ -141,6 +142,10 @@ def scan_measures(
 
     Returns ({"<measure>_s_min": (n,), "<measure>_inverse_condition": (n,)}, reachable (n,),
     {measure: seconds spent, including the inverse kinematics}).
+
+    D_inv_camera and N_camera run the compiled per-pose kernels of analysis/singularity_kernels.py (the leg vectors
+    of `camera_leg_directions`, the Gram matrices of `d_inv_gram` / `n_gram_at_convergence`, their extreme
+    eigenvalues), which agree with that numpy path and eigvalsh to rounding (~1e-15 of the largest eigenvalue).
     """
     n = len(p_WE)
     out = {f"{m}_{k}": np.empty(n) for m in measures for k in ("s_min", "inverse_condition")}
@@ -149,6 +154,8 @@ def scan_measures(
     X_CW = camera.X_CW
     p_CA = X_CW.apply(geometry.p_WA)
     leg_map = camera_leg_map(geometry, camera)
+    legs = np.array(list(legs), dtype=np.int64)
+    R_WE, p_WE = np.ascontiguousarray(R_WE, dtype=float), np.ascontiguousarray(p_WE, dtype=float)
     for start in range(0, n, chunk):
         sl = slice(start, min(start + chunk, n))
         for m in measures:
@@ -157,9 +164,11 @@ def scan_measures(
                 q, u_W, p_WB = inverse_kinematics_batch(geometry, R_WE[sl], p_WE[sl])
                 s_min, s_max = singular_values_extremes(inverse_jacobian_about(u_W, p_WB, p_WE[sl][:, None, :]))
             else:
-                q, u_C = camera_leg_directions(leg_map, R_WE[sl], p_WE[sl])
-                G = d_inv_gram(u_C, p_CA) if m == "D_inv_camera" else n_gram_at_convergence(u_C, p_CA, q, legs)
-                s_min, s_max = gram_extremes(G)
+                if m == "D_inv_camera":
+                    q, lo, hi = d_inv_scan(leg_map, p_CA, R_WE[sl], p_WE[sl])
+                else:
+                    q, lo, hi = n_scan(leg_map, p_CA, R_WE[sl], p_WE[sl], legs)
+                s_min, s_max = np.sqrt(np.clip(lo, 0.0, None)), np.sqrt(hi)
             out[f"{m}_s_min"][sl] = s_min
             out[f"{m}_inverse_condition"][sl] = s_min / s_max
             seconds[m] += time.perf_counter() - t0

@@ -134,6 +134,8 @@ def run(args) -> int:
         "refined_speedup": refined["speedup"],
         "scan_dinv_poses_per_s": scans["dinv_poses_per_s"],
         "scan_n_poses_per_s": scans["n_poses_per_s"],
+        "scan_dinv_poses_per_s_cpu": scans["dinv_cpu_poses_per_s"],
+        "scan_n_poses_per_s_cpu": scans["n_cpu_poses_per_s"],
         "batched_runs_per_s": batched["runs_per_s"],
         "batched_agreement_tail_E_sq_max_rel_diff": agreement["tail_E_sq_max_rel_diff"],
         "refined_calibration": refined,
@@ -198,7 +200,8 @@ def run(args) -> int:
               f"(reference), {refined['speedup']:.1f}x; estimates within {refined['max_estimate_difference_m']:.1e} m; RMS/CRLB "
               f"{refined['rms_over_crlb_fast']:.4f} (reference {refined['rms_over_crlb_reference']:.4f})")
         print(f"scans ({scans['poses']} poses): D_inv {scans['dinv_poses_per_s'] / 1e6:.2f} M poses/s, N^T "
-              f"{scans['n_poses_per_s'] / 1e6:.2f} M/s (eigvalsh alone {scans['eigvalsh_only_poses_per_s'] / 1e6:.2f} M/s)")
+              f"{scans['n_poses_per_s'] / 1e6:.2f} M/s (eigvalsh alone {scans['eigvalsh_only_poses_per_s'] / 1e6:.2f} M/s); "
+              f"in CPU time {scans['dinv_cpu_poses_per_s'] / 1e6:.2f} and {scans['n_cpu_poses_per_s'] / 1e6:.2f} M/s")
         print(f"batched loop: {batched['runs']} runs of {batched['duration_s']:g} s in {batched['wall_time_s']:.2f} s "
               f"({batched['runs_per_s']:.0f} runs/s); against the Drake loop on {agreement['seeds']} seeds: tail E^T E within "
               f"{100 * agreement['tail_E_sq_max_rel_diff']:.3f} %, final position within {agreement['final_position_error_max_diff_um']:.3f} um")

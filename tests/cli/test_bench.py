@@ -29,8 +29,13 @@ def test_bench_reports_real_time_factors_and_step_times(tmp_path, capsys):
     assert printed["refined_speedup"] == pytest.approx(r["reference_ms_per_rep"] / r["fast_ms_per_rep"])
     assert r["rms_over_crlb_fast"] == pytest.approx(r["rms_over_crlb_reference"], rel=1e-6)
     assert printed["batched_runs_per_s"] == pytest.approx(3 / printed["batched_loop"]["wall_time_s"])
-    for key in ("scan_dinv_poses_per_s", "scan_n_poses_per_s"):
+    for key in ("scan_dinv_poses_per_s", "scan_n_poses_per_s", "scan_dinv_poses_per_s_cpu", "scan_n_poses_per_s_cpu"):
         assert printed[key] > 0, key
+    # the CPU-time versions of the ratios (the machine may be shared), from the CPU times printed beside them
+    assert printed["closed_loop_over_bare_plant_cpu"] == pytest.approx(printed["closed_loop_cpu_time_s"] / printed["bare_plant_cpu_time_s"])
+    assert printed["bare_plant_over_plant_only_cpu"] == pytest.approx(printed["bare_plant_cpu_time_s"] / printed["plant_only_cpu_time_s"])
+    assert printed["control_step_over_plant_step_cpu"] == pytest.approx(
+        printed["control_step_cpu_ms"] / (1e3 * printed["plant_only_cpu_time_s"] / 40))
     assert printed["refined_calibration"]["max_estimate_difference_m"] < 1e-8
     assert printed["batched_agreement_tail_E_sq_max_rel_diff"] < 1e-2
     assert printed["scans"]["poses"] == 3**6 and printed["batched_loop"]["runs"] == 3
