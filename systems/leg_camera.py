@@ -49,7 +49,8 @@ class LegCamera(LeafSystem):
     (`set_noise`); discrete state: the held sample and the index k of the next one; cache: the
     seed's NoiseStream, sample k drawing its k-th block (what the k-th measure_leg_edges call on one
     np.random.default_rng(seed) draws). The samples are discrete updates (a Generator in the
-    state would be deep-copied at every sample); `CalcForcedDiscreteVariableUpdate` takes one sample now.
+    state would be deep-copied at every sample), the first one (k = 0) at initialization an
+    unrestricted update; `CalcForcedDiscreteVariableUpdate` takes one sample now.
     """
 
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel, noise_deg: float,
@@ -75,7 +76,9 @@ class LegCamera(LeafSystem):
                                      prerequisites_of_calc={self.discrete_state_ticket(self._edges_index),
                                                             self.discrete_state_ticket(self._visibility_index)})
         self.DeclareStateOutputPort("leg_visibility", self._visibility_index)
-        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        # The first sample is an unrestricted update: Drake runs those before the discrete initialization updates, so
+        # a system latching this camera at initialization (FrameGrabber) sees it.
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclareForcedDiscreteUpdateEvent(self._sample)
         # Samples at 0 (initialization), then period + phase, 2 period + phase, ... (offset 0 would
         # sample t = 0 twice). The small phase keeps each sample strictly after the plant step of the
@@ -108,9 +111,8 @@ class LegCamera(LeafSystem):
     def _calc_stream(self, context, value):
         value.set_value(NoiseStream(self.noise(context)[1]))
 
-    def _initialize(self, context, discrete):
-        discrete.set_value(self._next_index, [0.0])
-        self._measure(context, discrete, 0)
+    def _initialize(self, context, state):
+        self._measure(context, state.get_mutable_discrete_state(), 0)
 
     def _sample(self, context, discrete):
         """One measurement at the current platform pose, with the next draws of the stream."""
