@@ -21,6 +21,10 @@ def _num(value) -> str:
 
 
 def add_arguments(p):
+    p.add_argument("--scenario", choices=("section-vi-b", "experiment"), default=None,
+                   help="a preset: section-vi-b (the defaults) or experiment (Section VI-E: 15 Hz camera, the analog "
+                        "position loop with 50 Hz setpoints, joint friction, the adaptive gain, Fig. 11's goal; "
+                        "docs/experiment.md); it wins over --config, --set and the flags below win over it")
     p.add_argument("--noise-deg", type=float, metavar="DEG", help="edge noise amplitude, Section VI-A (default: config noise.amplitude_deg)")
     p.add_argument("--duration", type=float, metavar="S", help="simulated time (default: config scenario.duration = 10 s)")
     p.add_argument("--gain", type=float, metavar="LAMBDA", help="lambda of eq. (28) (default: config controller.gain)")
@@ -187,6 +191,16 @@ def run_comparison(args, cfg, p_CA, out) -> int:
     return 0
 
 
+def preset_config(path, overrides, scenario: str | None):
+    """The configuration of --config, then the --scenario preset (models/config.scenario_overrides), then --set."""
+    from legvision.models.config import load_config, scenario_overrides
+
+    if scenario is None:
+        return load_config(path, overrides)
+    cfg = load_config(path)
+    return cfg.with_overrides([*scenario_overrides(cfg, scenario), *(overrides or [])])
+
+
 def run(args) -> int:
     import sys
     import time
@@ -194,11 +208,10 @@ def run(args) -> int:
 
     from legvision.cli.common import claim_output_folder
     from legvision.models.calibration_file import check_calibration_cameras, load_calibration
-    from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text
 
-    cfg = load_config(args.config, args.set)
+    cfg = preset_config(args.config, args.set, args.scenario)
     cfg = cfg.with_overrides(shorthand_overrides(args, args.camera or cfg.camera_settings.kind))
     p_CA, R_C0C = None, None
     if args.calibration:

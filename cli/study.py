@@ -6,7 +6,8 @@ its entry (and its flags in add_arguments).
 """
 from __future__ import annotations
 
-HELP = "studies that bracket the paper's numbers: VI-D tails, geometry (R/h), error sources, the VI-A pixel claim"
+HELP = ("studies that bracket the paper's numbers: VI-D tails, geometry (R/h), error sources, the VI-A pixel claim; "
+        "friction in the VI-E experiment")
 DESCRIPTION = (
     "tails: the servo-after-calibration tails of Section VI-D (median and max of the position and orientation error "
     "over the last 30 %% of the run, median over --reps linear calibrations per cell) against lambda T (gain x camera "
@@ -14,8 +15,9 @@ DESCRIPTION = (
     "the camera distance and the leg radius (R/h). error-sources: the final pose error and the stability margins "
     "(eq. 34-36) against encoder offsets, focal length and principal point errors, an uncompensated radial distortion "
     "and the camera moved after calibration. pixel-claim: the image-edge displacement at the ends of a 300 px "
-    "segment that the Section VI-A noise model gives for our camera (the paper: 0.05 deg is +-1 pixel). "
-    "The swept studies save each cell as it completes (DIR/cells/), a rerun resumes, and --dask-scheduler runs the "
+    "segment that the Section VI-A noise model gives for our camera (the paper: 0.05 deg is +-1 pixel). friction: the "
+    "experiment preset (Section VI-E) with constant and adaptive gain, with and without joint friction "
+    "(docs/experiment.md). The swept studies save each cell as it completes (DIR/cells/), a rerun resumes, and --dask-scheduler runs the "
     "cells on a dask.distributed cluster. Writes DIR/NAME.json, NAME.md and a figure."
 )
 QUICK = {
@@ -47,6 +49,7 @@ def add_arguments(p):
     p.add_argument("--reps", type=int, help="calibration repetitions per cell (default: tails and geometry 50, "
                    "error-sources 30; --quick 20, 20, 10)")
     p.add_argument("--seed", type=int, help="random seed (default: noise.seed of the configuration)")
+    p.add_argument("--seeds", type=int, help="friction: noise seeds per cell (default 3; --quick 1, with 8 s runs)")
     p.add_argument("--dask-scheduler", "--scheduler", dest="dask_scheduler", default=None, metavar="ADDRESS",
                    help="run the cells on this dask.distributed scheduler (e.g. tcp://host:8786), as calibrate does")
     p.add_argument("--dask-timeout", type=float, default=5.0, metavar="S",
@@ -153,7 +156,19 @@ def _geometry(args, cfg, seed, out):
     return result, geometry_markdown(result), sg.geometry_figure(rows)
 
 
-STUDIES = {"tails": _tails, "geometry": _geometry, "pixel-claim": _pixel_claim}
+def _friction(args, cfg, seed, out):
+    from legvision.analysis import friction_study as fs
+    from legvision.cli.common import preset_config
+
+    experiment = preset_config(args.config, args.set, "experiment")  # --set changes the preset's values too
+    grid = fs.QUICK if args.quick else fs.FULL
+    seeds = grid["seeds"] if args.seeds is None else args.seeds
+    result = fs.run_study(experiment, seeds, seed, out / "cells", grid["duration"], not args.quiet, args.dask_scheduler,
+                          args.dask_timeout)
+    return result, fs.markdown(result), fs.figure(result["rows"], result["settled_position_mm"])
+
+
+STUDIES = {"tails": _tails, "geometry": _geometry, "pixel-claim": _pixel_claim, "friction": _friction}
 
 
 def run(args) -> int:

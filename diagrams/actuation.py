@@ -4,7 +4,14 @@
     q_target (DiscreteTimeIntegrator) +    (q_d - q_target) / dt = v_d -> integrator input; [q_d, v_d] -> plant
 
 so q_target <- q_target + dt v_d = clamp(q_target + dt v) (`clamped_step`), and the desired state looks one step
-ahead as SAP's implicit PD needs. The systems go straight into the caller's builder and are all C++ (the speed
+ahead as SAP's implicit PD needs.
+
+The experiment's drive (`add_setpoint_actuation`, Section VI-E: an analog position loop that emulates velocity
+control every ~20 ms) is the same clamped integrator updated every setpoint period h instead of every plant step:
+
+    command -> speed limit -> v -> q_set <- clamp(q_set + h v) every h (held in between) -> [q_set, 0] -> plant
+
+so the setpoint moves only at multiples of h, by the last control output held since the last camera sample. The systems go straight into the caller's builder and are all C++ (the speed
 limit a SymbolicVectorSystem): a Python Diagram subclass, or any Python LeafSystem in the diagram even with a
 cached output, costs ~5-10 % of a plant step in virtual-call overhead (measured, docs/performance.md).
 """
@@ -86,5 +93,34 @@ def add_leg_velocity_actuation(builder, geometry: HexapodGeometry, time_step: fl
                          (step.get_output_port(), change.get_input_port()), (change.get_output_port(), rate.get_input_port()),
                          (rate.get_output_port(), integrator.get_input_port()), (clamp.get_output_port(), desired.get_input_port(0)),
                          (rate.get_output_port(), desired.get_input_port(1))):
+        builder.Connect(source, sink)
+    return LegVelocityActuation(limit.get_input_port(), desired.get_output_port(), integrator, limit, float(max_speed))
+
+
+def add_setpoint_actuation(builder, geometry: HexapodGeometry, setpoint_period: float,
+                           max_speed: float = DEFAULT_MAX_LEG_SPEED, name: str = "leg_setpoints") -> LegVelocityActuation:
+    """Add the experiment's two-rate drive: every `setpoint_period` h the position setpoint becomes
+    clamp(q_set + h v) with v the (speed-limited) velocity command held since the controller's last update; the
+    desired state is [q_set, 0] (an analog position loop sees a position only). max_speed = inf: no limit."""
+    if not max_speed > 0:
+        raise ValueError(f"max_speed must be positive, got {max_speed} m/s")
+    h, eye = float(setpoint_period), np.eye(6)
+
+    def add(label, system):
+        return builder.AddNamedSystem(f"{name}/{label}", system)
+
+    limit = add("speed_limit", speed_limit_system(max_speed))
+    integrator = add("setpoint", DiscreteTimeIntegrator(6, h))  # updated every h only
+    stack = add("setpoint_and_speed", Multiplexer([6, 6]))
+    ahead = add("next_setpoint", MatrixGain(np.hstack([eye, h * eye])))
+    clamp = add("stroke", Saturation(np.full(6, float(geometry.stroke_min)), np.full(6, float(geometry.stroke_max))))
+    step = add("next_and_setpoint", Multiplexer([6, 6]))
+    change = add("setpoint_change", MatrixGain(np.hstack([eye, -eye]) / h))  # (clamp(q_set + h v) - q_set) / h
+    desired = add("desired_state", MatrixGain(np.vstack([eye, np.zeros((6, 6))])))  # [q_set, 0]
+    for source, sink in ((limit.get_output_port(), stack.get_input_port(1)), (integrator.get_output_port(), stack.get_input_port(0)),
+                         (stack.get_output_port(), ahead.get_input_port()), (ahead.get_output_port(), clamp.get_input_port()),
+                         (clamp.get_output_port(), step.get_input_port(0)), (integrator.get_output_port(), step.get_input_port(1)),
+                         (step.get_output_port(), change.get_input_port()), (change.get_output_port(), integrator.get_input_port()),
+                         (integrator.get_output_port(), desired.get_input_port())):
         builder.Connect(source, sink)
     return LegVelocityActuation(limit.get_input_port(), desired.get_output_port(), integrator, limit, float(max_speed))

@@ -9,7 +9,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from legvision.diagrams.plant import add_actuated_hexapod, build_hexapod_plant
+from legvision.diagrams.plant import add_actuated_hexapod, build_hexapod_plant, desired_state_input
 from legvision.models.pose import Pose
 from legvision.systems.leg_velocity_actuation import DEFAULT_MAX_LEG_SPEED
 
@@ -81,7 +81,7 @@ def run_plant_only(cfg, duration: float = 1.0, cpu_time: bool = False):
     plant, _, parts = build_hexapod_plant(builder, cfg)
     q_home = np.array([j.get_default_translation() for j in parts["prismatic_joints"]])
     source = builder.AddSystem(ConstantVectorSource(np.concatenate([q_home, np.zeros(6)])))
-    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
+    builder.Connect(source.get_output_port(), desired_state_input(builder, plant, parts))
     simulator = Simulator(builder.Build())
     simulator.Initialize()
     start_cpu = time.process_time()

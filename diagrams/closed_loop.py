@@ -39,6 +39,7 @@ from legvision.models.leg_path import PosePath, check_path, path_from_offsets
 from legvision.models.pose import Pose
 from legvision.models.progress import progress_bar
 from legvision.models.so3 import rotation_angle_between
+from legvision.models.stick_slip import stick_slip
 from legvision.models.vision_kinematics import interaction_matrices_M, interaction_matrices_N, stack_rows
 from legvision.systems.desired_leg_directions import DesiredLegDirections, desired_leg_directions
 from legvision.systems.desired_leg_trajectory import DesiredLegTrajectory
@@ -210,7 +211,7 @@ class ClosedLoopDiagram:
 
 def run_structure(cfg, camera: str | None) -> tuple:
     """What a built closed loop fixes: camera kinds, robot, [[camera]] tables, servoed legs, joint sensors, plant
-    settings, the control law and its limits, a configured path.
+    settings, the control law and its limits, a configured path, the legs' drive and friction.
     Two configurations with the same structure can share one diagram (noise, seed, gain, goal, duration differ per run)."""
     s = cfg.settings
     c, sc = s.controller, s.scenario
@@ -219,7 +220,7 @@ def run_structure(cfg, camera: str | None) -> tuple:
     path = ((s.trajectory, sc.start_translation, sc.start_rotation_deg, sc.goal_translation, sc.goal_rotation_deg)
             if s.trajectory.path != "none" else ("none",))
     return (tuple(camera_kinds(cfg, camera)), s.robot, s.camera, tuple(c.legs), c.use_joint_sensors, s.simulation, law,
-            path)
+            path, s.drive, s.friction)
 
 
 def camera_label(kinds) -> str:
@@ -294,7 +295,7 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
               "leg_directions": cameras.leg_directions_output, "leg_validity": cameras.leg_validity_output,
               **{name: controller.GetOutputPort(name) for name in
                  ("leg_velocity_command", "servo_error", "camera_twist", "servo_status", "qp_status")},
-              "leg_lengths": hexapod.leg_lengths_output}
+              "leg_lengths": hexapod.leg_lengths_output, "leg_setpoints": hexapod.actuation.integrator.get_output_port()}
     return ClosedLoopDiagram(builder.Build(), hexapod, desired, controller, cam, rendered, run_structure(cfg, camera),
                              rate, latency, logged, visualizer, cameras)
 
@@ -507,10 +508,13 @@ def tail_errors(times: np.ndarray, poses, goal: Pose, fraction: float = TAIL_FRA
             "tail_max_orientation_error_deg": float(orientation.max())}
 
 
-def convergence_time(times: np.ndarray, poses, goal: Pose) -> float | None:
-    """First sample time after which the platform stays within CONVERGED_MM and CONVERGED_DEG of the goal."""
-    ok = np.array([np.linalg.norm(X.p - goal.p) * 1e3 < CONVERGED_MM
-                   and np.rad2deg(rotation_angle_between(X.R, goal.R)) < CONVERGED_DEG for X in poses])
+def convergence_time(times: np.ndarray, poses, goal: Pose, position_mm: float = CONVERGED_MM,
+                     orientation_deg: float | None = CONVERGED_DEG) -> float | None:
+    """First sample time after which the platform stays within position_mm and orientation_deg of the goal
+    (orientation_deg None: position only); None if it is not there at the end."""
+    ok = np.array([np.linalg.norm(X.p - goal.p) * 1e3 < position_mm
+                   and (orientation_deg is None or np.rad2deg(rotation_angle_between(X.R, goal.R)) < orientation_deg)
+                   for X in poses])
     if not ok[-1]:
         return None
     bad = np.nonzero(~ok)[0]
@@ -532,7 +536,8 @@ def stroke_and_law_summary(cfg, result: ClosedLoopResult) -> dict:
         "max_actual_leg_speed_m_s": float(np.max(np.abs(np.diff(q, axis=0))) / period) if period else 0.0,
         "blocked_samples": int(np.count_nonzero(status == STATUS_BLOCKED)),
         "final_servo_status": names.get(float(status[-1]), str(status[-1])),
-        "convergence_time_s": convergence_time(times, result.platform_poses, result.goal),
+        "convergence_time_s": convergence_time(times, result.platform_poses, result.goal, cfg.scenario.settled_position_mm,
+                                               cfg.scenario.settled_orientation_deg),
     }
     if cfg.controller.law == "qp":
         qp = QpStatus(result.signals["qp_status"][1:].T)  # row 0 is the initial state, before any update
@@ -553,6 +558,17 @@ def stroke_and_law_summary(cfg, result: ClosedLoopResult) -> dict:
     return out
 
 
+def drive_summary(cfg, result: ClosedLoopResult) -> dict:
+    """The legs' drive and friction, and their stick-slip in the run (models/stick_slip.py)."""
+    d, f = cfg.drive, cfg.friction
+    out = {"position_loop": d.position_loop, "coulomb_friction_n": f.coulomb_n, "viscous_friction_ns_per_m": f.viscous_ns_per_m}
+    if d.position_loop == "analog":
+        out.update(setpoint_rate_hz=d.setpoint_rate_hz, position_loop_kp_n_per_m=d.kp_n_per_m,
+                   position_loop_force_limit_n=d.force_limit_n)
+    return {**out, **stick_slip(result.times, result.leg_lengths, result.signals["leg_setpoints"], cfg.controller.legs,
+                                   (cfg.geometry.stroke_min, cfg.geometry.stroke_max))}
+
+
 def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
     """The summary.json (docs/simulate.md): final errors, decay rate, run parameters, constraint and stroke checks."""
     g = cfg.geometry
@@ -566,6 +582,7 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
     orientation_deg = float(np.rad2deg(rotation_angle_between(final.R, goal.R)))
     tol = cfg.scenario
     return {
+        "scenario": cfg.scenario.name,
         "converged": bool(position_mm <= tol.converged_position_mm and orientation_deg <= tol.converged_orientation_deg),
         "convergence_tolerance": {"position_mm": tol.converged_position_mm, "orientation_deg": tol.converged_orientation_deg},
         "final_position_error_mm": position_mm,
@@ -582,6 +599,7 @@ def summarize(cfg, result: ClosedLoopResult, run: dict) -> dict:
         **{k: run[k] for k in ("gain", "noise_deg", "duration_s", "wall_time_s", "real_time_factor")},
         "constraint_violation_max_m": float(np.max(result.signals["constraint_violation"])),
         "stroke_ok": bool(np.all(within_stroke(g, q, tol=1e-6))),
+        **drive_summary(cfg, result),
         "leg_length_range_m": [float(q.min()), float(q.max())],
         "max_leg_speed_m_s": float(np.max(np.abs(result.leg_velocity_command))),
         "actuation_tracking_error_max_m": float(np.max(result.signals["actuation_tracking_error"])),

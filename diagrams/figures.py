@@ -1,7 +1,8 @@
 """The three figures of Section VI-B (2006 paper) from a closed-loop run (diagrams/closed_loop.py).
 
 Fig. 7: e_i^T e_i of each leg against time (log scale). Fig. 8: joint velocities. Fig. 9: the
-platform trajectory in 3-D (start, goal) and the legs' image trajectories.
+platform trajectory in 3-D (start, goal) and the legs' image trajectories. Fig. 12 (Section VI-E, the experiment):
+the controlled leg direction errors.
 """
 from __future__ import annotations
 
@@ -110,8 +111,37 @@ def error_history_figure(results: dict, path, title: str) -> Path:
     return save_figure_atomic(fig, path)
 
 
+def leg_direction_error_figure(result, legs):
+    """Fig. 12 (Section VI-E): the three components of each controlled leg's direction error e_i (eq. 20) against time."""
+    fig = new_figure(figsize=(6.4, 4.2))
+    ax = fig.add_subplot(1, 1, 1)
+    t = result.times
+    e = result.signals["servo_error"].reshape(len(t), 6, 3)
+    for i in legs:
+        for c, style in enumerate(("-", "--", ":")):
+            ax.plot(t, e[:, i, c], style, color=LEG_COLOURS[i], lw=1.0, label=f"leg {i}" if c == 0 else None)
+    s = result.summary
+    conv = s.get("convergence_time_s")
+    if conv is not None:
+        ax.axvline(conv, color="k", lw=0.8, alpha=0.5)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(r"$e_i$ components (x solid, y dashed, z dotted)")
+    ax.set_title(f"Controlled leg direction errors ({s.get('scenario', '')}, noise {s['noise_deg']:g} deg)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncol=3)
+    return fig
+
+
+# Written for the experiment scenario (docs/experiment.md) beside FIGURE_NAMES.
+EXPERIMENT_FIGURE = "leg_direction_errors.png"
+
+
 def save_figures(result, cfg, out_dir) -> list[Path]:
-    """Write the three PNG figures into out_dir (atomically); returns their paths."""
+    """Write the three PNG figures into out_dir (atomically), and Fig. 12 for the experiment; returns their paths."""
     out_dir = Path(out_dir)
-    figures = (leg_error_figure(result), joint_velocity_figure(result), trajectory_figure(result, cfg))
-    return [save_figure_atomic(fig, out_dir / name) for fig, name in zip(figures, FIGURE_NAMES)]
+    figures = [leg_error_figure(result), joint_velocity_figure(result), trajectory_figure(result, cfg)]
+    names = list(FIGURE_NAMES)
+    if cfg.scenario.name == "experiment":
+        figures.append(leg_direction_error_figure(result, cfg.controller.legs))
+        names.append(EXPERIMENT_FIGURE)
+    return [save_figure_atomic(fig, out_dir / name) for fig, name in zip(figures, names)]

@@ -18,10 +18,17 @@ from pydrake.geometry import Box, Cylinder, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ApplyMultibodyPlantConfig
-from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, SpatialInertia, UnitInertia, UniversalJoint
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    PdControllerGains,
+    PrismaticJoint,
+    SpatialInertia,
+    UnitInertia,
+    UniversalJoint,
+)
 from pydrake.systems.primitives import MatrixGain
 
-from legvision.diagrams.actuation import add_leg_velocity_actuation
+from legvision.diagrams.actuation import add_leg_velocity_actuation, add_setpoint_actuation
 from legvision.models.errors import KinematicsError
 from legvision.models.hexapod import HexapodGeometry, inverse_kinematics, within_stroke
 from legvision.models.occlusion import (
@@ -142,15 +149,42 @@ class ActuatedHexapod:
         return float(np.max(np.linalg.norm(tips - p_WB, axis=1)))
 
 
+def add_leg_friction(plant, joint, friction) -> object | None:
+    """Coulomb + viscous friction on one prismatic leg, both implicit in SAP's step (Drake primitives).
+
+    Viscous: the joint's damping (force -c v). Coulomb: a second actuator on the joint, PD-controlled with kp = 0,
+    kd = F_c / v_s towards v = 0 and effort limit F_c, so its force is clamp(-kd v, -F_c, F_c): a leg whose other
+    forces stay below F_c sticks (creeping below v_s), above it slips against F_c (SAP's regularized stiction, as
+    Drake regularizes Coulomb friction in contact). Returns the friction actuator, None without Coulomb friction.
+    """
+    joint.set_default_damping(friction.viscous_ns_per_m)
+    if friction.coulomb_n <= 0.0:
+        return None
+    actuator = plant.AddJointActuator(f"{joint.name()}_friction", joint, friction.coulomb_n)
+    actuator.set_controller_gains(PdControllerGains(p=0.0, d=friction.coulomb_n / friction.stiction_speed_m_s))
+    return actuator
+
+
+def motor_gains(cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD) -> tuple[float, float, float]:
+    """(kp, kd, force limit) of the legs' position loop: the stiff drive's (kp, kd, no limit), or with
+    drive.position_loop = "analog" the experiment's weaker loop whose force saturates (docs/experiment.md)."""
+    d = cfg.drive
+    if d.position_loop == "analog":
+        return d.kp_n_per_m, d.kd_ns_per_m, d.force_limit_n
+    return kp, kd, np.inf
+
+
 def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAULT_KD):
     """Add the discrete SAP MultibodyPlant of the hexapod (finalized) and its SceneGraph.
 
-    The default context holds the home pose (all legs at q_min). PD gains (kp, kd) go on each
-    prismatic joint actuator. Returns (plant, scene_graph, parts) with parts = dict(platform,
-    universal_joints, prismatic_joints, pistons, actuators, R_WF).
+    The default context holds the home pose (all legs at q_min). PD gains (`motor_gains`: kp, kd, or the analog
+    loop's) go on each prismatic joint actuator; the [friction] table adds joint friction (`add_leg_friction`).
+    Returns (plant, scene_graph, parts) with parts = dict(platform, universal_joints, prismatic_joints, pistons,
+    actuators, friction_actuators, R_WF). Connect the legs' desired state with `desired_state_input`.
     """
     g: HexapodGeometry = cfg.geometry
     robot = cfg.robot
+    kp, kd, force_limit = motor_gains(cfg, kp, kd)
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, cfg.simulation.time_step)
     ApplyMultibodyPlantConfig(cfg.simulation.plant_config(), plant)
 
@@ -183,7 +217,8 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
     q_home, u_home = inverse_kinematics(g, home)
     plant.SetDefaultFloatingBaseBodyPose(platform, home.to_drake())
     piston_radius = PISTON_RADIUS_RATIO * g.leg_radius
-    parts = dict(platform=platform, universal_joints=[], prismatic_joints=[], pistons=[], actuators=[], R_WF=[])
+    parts = dict(platform=platform, universal_joints=[], prismatic_joints=[], pistons=[], actuators=[],
+                 friction_actuators=[], R_WF=[])
     for i in range(6):
         # Universal joint frame F at A_i with z along the leg at home: the joint works near zero angles.
         R_WF = frame_with_z_along(u_home[i])
@@ -199,7 +234,7 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
             g.stroke_min, g.stroke_max, 0.0,
         ))
         pjoint.set_default_translation(q_home[i])
-        parts["actuators"].append(plant.AddJointActuator(f"leg_{i}_actuator", pjoint))
+        parts["actuators"].append(plant.AddJointActuator(f"leg_{i}_actuator", pjoint, force_limit))
         # The observed cylinder: tube of radius leg_radius from A_i along the leg.
         plant.RegisterVisualGeometry(
             tube, RigidTransform([0.0, 0.0, TUBE_LENGTH / 2]), Cylinder(g.leg_radius, TUBE_LENGTH), f"tube_{i}",
@@ -216,8 +251,28 @@ def build_hexapod_plant(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAUL
         parts["pistons"].append(piston)
         parts["R_WF"].append(R_WF)
     set_pd_gains(parts["actuators"], kp, kd)
+    for joint in parts["prismatic_joints"]:  # after the motors: their actuator indices stay 0..5
+        friction = add_leg_friction(plant, joint, cfg.friction)
+        if friction is not None:
+            parts["friction_actuators"].append(friction)
     plant.Finalize()
     return plant, scene_graph, parts
+
+
+def desired_state_input(builder, plant, parts):
+    """The input port of the legs' desired state [q_d, v_d] (12): the plant's own, or with friction actuators a
+    MatrixGain that appends their zero desired state (the plant's port holds [q_d, v_d] of every PD actuator in
+    actuator order: six motors, then six friction actuators whose kp = 0 and v_d = 0)."""
+    port = plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance())
+    n = len(parts["actuators"]) + len(parts["friction_actuators"])
+    if n == 6:
+        return port
+    selection = np.zeros((2 * n, 12))
+    selection[np.arange(6), np.arange(6)] = 1.0
+    selection[n + np.arange(6), 6 + np.arange(6)] = 1.0
+    padding = builder.AddNamedSystem("desired_state_with_friction", MatrixGain(selection))
+    builder.Connect(padding.get_output_port(), port)
+    return padding.get_input_port()
 
 
 def leg_encoders(plant, prismatic_joints) -> MatrixGain:
@@ -239,9 +294,12 @@ def add_actuated_hexapod(builder, cfg, kp: float = DEFAULT_KP, kd: float = DEFAU
     `set_initial_pose(root_context, X_WE)` once the diagram context exists.
     """
     plant, scene_graph, parts = build_hexapod_plant(builder, cfg, kp, kd)
-    actuation = add_leg_velocity_actuation(builder, cfg.geometry, cfg.simulation.time_step,
-                                           cfg.robot.max_leg_speed if max_leg_speed is None else max_leg_speed)
-    builder.Connect(actuation.desired_state_output, plant.get_desired_state_input_port(parts["prismatic_joints"][0].model_instance()))
+    speed = cfg.robot.max_leg_speed if max_leg_speed is None else max_leg_speed
+    if cfg.drive.position_loop == "analog":
+        actuation = add_setpoint_actuation(builder, cfg.geometry, 1.0 / cfg.drive.setpoint_rate_hz, speed)
+    else:
+        actuation = add_leg_velocity_actuation(builder, cfg.geometry, cfg.simulation.time_step, speed)
+    builder.Connect(actuation.desired_state_output, desired_state_input(builder, plant, parts))
     encoders = builder.AddNamedSystem("leg_encoders", leg_encoders(plant, parts["prismatic_joints"]))
     builder.Connect(plant.get_state_output_port(), encoders.get_input_port(0))
     return ActuatedHexapod(

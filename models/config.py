@@ -25,7 +25,7 @@ import numpy as np
 from legvision.models.camera import CameraModel, look_at, observe_legs
 from legvision.models.errors import ConfigError
 from legvision.models.gain import GainSchedule
-from legvision.models.hexapod import HexapodGeometry, table_de_stewart
+from legvision.models.hexapod import HexapodGeometry, forward_kinematics, table_de_stewart
 from legvision.models.io import read_text
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_from_rpy
@@ -132,6 +132,40 @@ class ScenarioConfig:
                                                             "relative to the home pose, deg", length=3)
     converged_position_mm: float = _field(1.0, "summary 'converged': final platform position error at most this, mm", positive=True)
     converged_orientation_deg: float = _field(0.1, "summary 'converged': final orientation error at most this, deg", positive=True)
+    name: str = _field("section-vi-b", "label of the scenario in summary.json (legvision simulate --scenario sets it "
+                       "with its preset, docs/experiment.md)")
+    goal_leg_lengths: tuple[float, ...] | None = _field(None, "goal given by its six leg lengths (forward kinematics "
+                                                        "from the start), m; replaces goal_translation/_rotation_deg",
+                                                        length=6)
+    settled_position_mm: float = _field(0.1, "summary convergence_time_s: first time the position error stays below "
+                                        "this, mm", positive=True)
+    settled_orientation_deg: float | None = _field(0.01, "... and the orientation error below this, deg (unset: "
+                                                   "position only)", positive=True)
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """The legs' position loop (docs/experiment.md). stiff: the velocity command integrated at the plant step into a
+    stiff PD (kp 1e6 N/m, no force limit); analog: the experiment's analog position loop (Section VI-E), its
+    setpoint moved by the integrated velocity command every 1/setpoint_rate_hz s, a weaker PD whose force saturates."""
+
+    position_loop: Literal["stiff", "analog"] = _field("stiff", "stiff: Section VI-B's drive; analog: the experiment's")
+    setpoint_rate_hz: float = _field(50.0, "analog: setpoint rate (the experiment's ~20 ms period), Hz", positive=True)
+    kp_n_per_m: float = _field(2.0e4, "analog: position gain of the loop, N/m", positive=True)
+    kd_ns_per_m: float = _field(400.0, "analog: velocity (damping) gain of the loop, N.s/m", minimum=0.0)
+    force_limit_n: float = _field(150.0, "analog: the motor's force limit (the loop's force saturates at it), N",
+                                  positive=True)
+
+
+@dataclass(frozen=True)
+class FrictionConfig:
+    """Joint friction in each prismatic leg (docs/experiment.md): Coulomb (stick below the force, slip at it; SAP's
+    regularized stiction) plus viscous, both implicit in the plant's step."""
+
+    coulomb_n: float = _field(0.0, "Coulomb (dry) friction force of each leg, N", minimum=0.0)
+    viscous_ns_per_m: float = _field(0.0, "viscous friction coefficient of each leg, N.s/m", minimum=0.0)
+    stiction_speed_m_s: float = _field(1e-5, "regularization of stiction: a stuck leg creeps at most this fast under "
+                                       "the Coulomb force, m/s", positive=True)
 
 
 @dataclass(frozen=True)
@@ -213,6 +247,8 @@ class Settings:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    friction: FrictionConfig = field(default_factory=FrictionConfig)
     target: TargetConfig = field(default_factory=TargetConfig)
     platform_camera: PlatformCameraConfig = field(default_factory=PlatformCameraConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
@@ -409,6 +445,14 @@ class Config:
         return self.settings.simulation
 
     @property
+    def drive(self) -> DriveConfig:
+        return self.settings.drive
+
+    @property
+    def friction(self) -> FrictionConfig:
+        return self.settings.friction
+
+    @property
     def target(self) -> TargetConfig:
         return self.settings.target
 
@@ -440,9 +484,13 @@ class Config:
         return self.geometry.home_pose() @ offset
 
     def goal_pose(self, start: Pose | None = None) -> Pose:
-        """X_WE of the goal: the start pose moved along its own z, then rotated about its own axes."""
+        """X_WE of the goal: the start pose moved along its own z, then rotated about its own axes; or, with
+        scenario.goal_leg_lengths, the forward kinematics of those lengths from the start (KinematicsError outside
+        the stroke)."""
         s = self.settings.scenario
         start = start if start is not None else self.start_pose()
+        if s.goal_leg_lengths is not None:
+            return forward_kinematics(self.geometry, np.asarray(s.goal_leg_lengths), seed=start).X_WE
         offset = Pose(rotation_from_rpy(np.deg2rad(s.goal_rotation_deg)), np.asarray(s.goal_translation, dtype=float))
         return start @ offset
 
@@ -630,6 +678,51 @@ def load_config(path: str | Path | None = None, overrides=None) -> Config:
     except RecursionError:
         raise ConfigError(f"{path}: nested too deeply to be a legvision configuration") from None
     return merge_and_validate(user, str(path), overrides)
+
+
+# --- the scenario presets (legvision simulate --scenario NAME) ----------------------------------------------
+
+SCENARIOS = ("section-vi-b", "experiment")
+# The experiment (Section VI-E, docs/experiment.md): the two rear legs stretched out to this far short of q_max (m).
+REAR_LEG_MARGIN_M = 0.02
+EXPERIMENT_SETTINGS = (
+    ("scenario", "duration", 15.0),
+    ("scenario", "settled_position_mm", 1.0),  # convergence_time_s: position error below 1 mm from then on
+    ("scenario", "settled_orientation_deg", None),
+    ("camera", "rate_hz", 15.0),  # the experiment's 15 Hz camera (rendered_rate_hz is 15 already)
+    ("drive", "position_loop", "analog"),  # the analog position loop, setpoints every 20 ms
+    ("friction", "coulomb_n", 20.0),
+    ("friction", "viscous_ns_per_m", 50.0),
+    ("controller", "adaptive", True),  # ViSP's lambda(||E||): low at init, high near convergence
+    ("controller", "gain_zero", 2.0),
+    ("controller", "gain_inf", 0.4),
+    ("controller", "slope_zero", 20.0),
+    ("noise", "amplitude_deg", 0.02),
+)
+
+
+def rear_legs(geometry: HexapodGeometry, camera: CameraModel) -> tuple[int, int]:
+    """The two legs farthest from the camera ("rear as seen from the camera"): the largest depth z_C of their
+    midpoints at the home pose, all legs retracted."""
+    home = geometry.home_pose()
+    middle_W = 0.5 * (geometry.p_WA + home.apply(geometry.p_EB))
+    depth = camera.X_CW.apply(middle_W)[:, 2]
+    first, second = np.argsort(depth)[::-1][:2]
+    return tuple(sorted((int(first), int(second))))
+
+
+def scenario_overrides(cfg: Config, name: str) -> list[tuple[str, str, Any]]:
+    """The overrides of the preset `name` for `cfg` (its robot and camera 0): none for section-vi-b; for the
+    experiment its settings and the goal: the two rear legs (`rear_legs`) at q_max - REAR_LEG_MARGIN_M, the other
+    four at q_min, as in Fig. 11 (from all legs retracted to the two rear legs stretched out)."""
+    if name not in SCENARIOS:
+        raise ConfigError(f"unknown scenario {name!r} (known: {', '.join(SCENARIOS)})")
+    if name == "section-vi-b":
+        return []
+    g = cfg.geometry
+    goal = np.full(6, g.stroke_min)
+    goal[list(rear_legs(g, cfg.camera))] = g.stroke_max - REAR_LEG_MARGIN_M
+    return [("scenario", "name", name), *EXPERIMENT_SETTINGS, ("scenario", "goal_leg_lengths", tuple(goal.tolist()))]
 
 
 # --- the configuration template ---------------------------------------------------------------------------
