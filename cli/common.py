@@ -210,3 +210,14 @@ def release_output_folders(succeeded: bool) -> None:
         finally:
             if claim["fd"] is not None:
                 os.close(claim["fd"])
+
+
+def preset_config(path, overrides, scenario: str | None):
+    """The configuration of --config, then the scenario preset `scenario` (models/config.scenario_overrides; None:
+    none), then the --set overrides."""
+    from legvision.models.config import load_config, scenario_overrides
+
+    if scenario is None:
+        return load_config(path, overrides)
+    cfg = load_config(path)
+    return cfg.with_overrides([*scenario_overrides(cfg, scenario), *(overrides or [])])

@@ -191,16 +191,6 @@ def run_comparison(args, cfg, p_CA, out) -> int:
     return 0
 
 
-def preset_config(path, overrides, scenario: str | None):
-    """The configuration of --config, then the --scenario preset (models/config.scenario_overrides), then --set."""
-    from legvision.models.config import load_config, scenario_overrides
-
-    if scenario is None:
-        return load_config(path, overrides)
-    cfg = load_config(path)
-    return cfg.with_overrides([*scenario_overrides(cfg, scenario), *(overrides or [])])
-
-
 def run(args) -> int:
     import sys
     import time
@@ -210,6 +200,8 @@ def run(args) -> int:
     from legvision.models.calibration_file import check_calibration_cameras, load_calibration
     from legvision.models.errors import ConfigError
     from legvision.models.io import to_json_text
+
+    from legvision.cli.common import preset_config
 
     cfg = preset_config(args.config, args.set, args.scenario)
     cfg = cfg.with_overrides(shorthand_overrides(args, args.camera or cfg.camera_settings.kind))

@@ -1,4 +1,8 @@
-"""The servo gain: constant lambda of eq. (28), or ViSP's adaptive lambda(||E||_inf)."""
+"""The servo gain: constant lambda of eq. (28), or ViSP's adaptive lambda(||E||_inf).
+
+ViSP's lambda(x) = (l0 - linf) exp(-l0' x / (l0 - linf)) + linf is lambda(0) = gain_zero at the goal and tends to
+gain_inf far from it: with gain_zero > gain_inf (build_config refuses the other way) it is the schedule of the 2006
+paper's experiment (Section VI-E), "low at init, high near convergence" (docs/experiment.md)."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -54,7 +54,7 @@ def test_negative_friction_is_refused_with_one_line(key, tmp_path):
 
 
 def test_friction_study_on_a_tiny_grid_compares_and_resumes(tmp_path):
-    cfg = load_config().with_overrides([("noise", "amplitude_deg", 0.0)])
+    cfg = friction_study.experiment_config(load_config()).with_overrides([("noise", "amplitude_deg", 0.0)])
     result = friction_study.run_study(cfg, seeds=1, seed=0, duration=0.5, cells_dir=tmp_path)
     assert [(r["friction"], r["schedule"]) for r in result["rows"]] == [
         (f, s) for f in friction_study.FRICTIONS for s in friction_study.SCHEDULES]
