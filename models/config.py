@@ -164,8 +164,9 @@ class FrictionConfig:
 
     coulomb_n: float = _field(0.0, "Coulomb (dry) friction force of each leg, N", minimum=0.0)
     viscous_ns_per_m: float = _field(0.0, "viscous friction coefficient of each leg, N.s/m", minimum=0.0)
-    stiction_speed_m_s: float = _field(1e-5, "regularization of stiction: a stuck leg creeps at most this fast under "
-                                       "the Coulomb force, m/s", positive=True)
+    stiction_speed_m_s: float = _field(1e-5, "regularization of stiction: kd = coulomb_n / this; a stuck leg creeps "
+                                       "at about this speed under the Coulomb force (SAP may cap kd: 1.7x measured), m/s",
+                                       positive=True)
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 # A leg moving less than this over one sample period is stuck (m), if its setpoint moved MOVED_FACTOR times more:
-# SAP's regularized stiction creeps at a few friction.stiction_speed_m_s (1e-5 m/s: 0.7 um per 1/15 s period).
+# SAP's regularized stiction creeps at up to ~2 friction.stiction_speed_m_s (1e-5 m/s: 1.3 um per 1/15 s period).
 STUCK_M = 5e-6
 MOVED_FACTOR = 4.0
 # A leg this close to a stop (q_min, q_max) is held by it, not by friction (m).
