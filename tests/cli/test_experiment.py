@@ -42,11 +42,12 @@ def test_the_experiment_goal_stretches_the_two_rear_legs():
     np.testing.assert_allclose(q_start, cfg.geometry.stroke_min, atol=1e-9)
 
 
-@pytest.mark.parametrize("key", ["friction.coulomb_n", "friction.viscous_ns_per_m"])
-def test_negative_friction_is_refused_with_one_line(key, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "legvision.cli.main", "simulate", "--scenario", "experiment",
-                           "--set", f"{key}=-1", "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                          timeout=60)
+@pytest.mark.parametrize("command,key", [(["simulate", "--scenario", "experiment"], "friction.coulomb_n"),
+                                         (["simulate"], "friction.viscous_ns_per_m"),
+                                         (["study", "friction"], "friction.coulomb_n")])
+def test_negative_friction_is_refused_with_one_line(command, key, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "legvision.cli.main", *command, "--set", f"{key}=-1",
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and key in lines[0] and "non-negative" in lines[0], proc.stderr
