@@ -2,10 +2,13 @@
 
 The simulator knows the true mechanism and the camera poses; the calibration sees only the
 image lines, the encoders and the a-priori model. One numpy Generator (from --seed) drives every
-random draw: poses, image noise, line orientations, calibration-board noise.
+random draw: poses, image noise, line orientations, calibration-board noise. Steps 1-4 themselves are
+analysis.mechanism_identification's (shared with recordings); `record` (analysis.mechanism_recording)
+receives every view as it is made.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -14,8 +17,8 @@ from legvision.analysis import leg_calibration as lc
 from legvision.analysis.identifiability import I4_COUNTS, check_plan
 from legvision.analysis.mechanism_design import PoseDesign, choose_poses
 from legvision.analysis.mechanism_images import DEFAULT_DISTORTION, SUPERSAMPLE, RenderedBars, checkerboard_intrinsics
+from legvision.analysis.mechanism_identification import LocationObservations, identify_i4, identify_spatial
 from legvision.analysis.mechanism_joint_axes import end_effector_joint_axis
-from legvision.analysis.mechanism_planar import step2_planar, step4_planar
 from legvision.models.camera import CameraModel, look_at, segments_visible
 from legvision.models.errors import CalibrationError, KinematicsError
 from legvision.models.mechanism import Mechanism, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
@@ -115,6 +118,7 @@ class Simulation:
     images: RenderedBars | None = None  # rendered, tracked images instead of perturbed exact lines
     pose_design: PoseDesign | None = None  # step 1's poses chosen by the CRLB (analysis/mechanism_design.py)
     centre_errors: list = field(default_factory=list)  # step 1: |A_j^m - truth| per leg and bar (m), for the report
+    record: Callable | None = None  # record(sim, alpha, kind, leg, group, q, u, M) of each view (analysis.mechanism_recording)
 
 
 def observe(sim: Simulation, alpha: int, config, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -158,13 +162,15 @@ def step1_views(sim: Simulation, alpha: int, leg: int, q_positions, images: int,
     slot = sim.observed[alpha].index(leg)
     mech, cam = sim.mechanism, sim.cameras[alpha]
     views = []
-    for q_lock in q_positions:
+    for position, q_lock in enumerate(q_positions):
         if sim.pose_design is None:
             configs = locked_configurations(sim, leg, q_lock, images, rng)
         else:
             configs, start_C, end_C = candidate_poses(sim, alpha, leg, q_lock, sim.pose_design.candidates, rng)
             configs = [configs[k] for k in choose_poses(sim.pose_design, images, start_C, end_C, mech.bar_radius, rng)]
         obs = [observe(sim, alpha, c, rng) for c in configs]
+        for o in obs if sim.record else ():
+            sim.record(sim, alpha, "locked", leg, position, *o)
         view = lc.LockedActuatorViews(q_lock, np.array([o[1][slot] for o in obs]), np.array([o[2][slot] for o in obs]))
         true_C = cam.X_CW.apply(mech.p_BA0[leg] + q_lock * mech.w_B[leg] + mech.bar_offsets_B[leg])
         sim.centre_errors.extend(np.linalg.norm([lc.joint_centre(view.u_C[:, b], view.M_C[:, b])[0] - true_C[b] for b in range(len(true_C))], axis=1))
@@ -204,6 +210,8 @@ def centre_error_rms_mm(sim: Simulation) -> float:
 def pose_set_views(sim: Simulation, alpha: int, configs: list, rng) -> lc.PoseSetViews:
     """The pose set of steps 2-4 seen from location alpha; a leg's direction is the mean of its bars' (parallel) axes."""
     obs = [observe(sim, alpha, c, rng) for c in configs]
+    for k, o in enumerate(obs if sim.record else ()):
+        sim.record(sim, alpha, "pose", -1, k, *o)
     return lc.PoseSetViews(sim.observed[alpha], np.array([o[0] for o in obs]), unit(np.array([o[1].mean(axis=1) for o in obs])))
 
 
@@ -246,7 +254,7 @@ def hexaglide_plan(count: int) -> tuple[tuple[int, ...], ...]:
 def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
            truth: I4Parameters = TABLE_II_IDENTIFIED, a_priori: I4Parameters = TABLE_II_A_PRIORI, progress=None,
            camera: str = "geometric", distortion=DEFAULT_DISTORTION, intrinsics: Intrinsics | None = None, checkerboard_views: int = 12,
-           render_supersample: int = SUPERSAMPLE, pose_design: PoseDesign | None = None) -> dict:
+           render_supersample: int = SUPERSAMPLE, pose_design: PoseDesign | None = None, record=None) -> dict:
     """Section V: truth = Table II identified values, model = a-priori values; steps 1-4; displacement evaluation.
 
     camera="rendered": the lines come from rendered images through a lens of plumb-bob `distortion`, tracked with
@@ -261,27 +269,20 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
     cameras = i4_cameras(camera_locations, truth.H)
     images, image_info = rendered_images(camera, cameras, distortion, intrinsics, checkerboard_views, seed, i4_mechanism(truth).bar_radius,
                                          render_supersample, progress)
-    sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images, pose_design)
+    sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images, pose_design, record=record)
     q_nominal = sim.mechanism.actuator_positions(platform.points(platform.nominal))
-    s1, views, residuals = [], [], []
+    observations = []
     configs = [platform.sample(rng) for _ in range(pose_set_size)]
     for alpha in range(camera_locations):
         if progress:
             progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images")
-        legs = [step1_views(sim, alpha, j, [q_nominal[j]], images_per_locked_actuator, rng)[0] for j in range(4)]
-        s = lc.i4_step1(legs, a_priori.q02)
-        s1.append(s)
-        residuals.append(s.residuals)
-        views.append(pose_set_views(sim, alpha, configs, rng))
+        locked = tuple(tuple(step1_views(sim, alpha, j, [q_nominal[j]], images_per_locked_actuator, rng)) for j in range(4))
+        observations.append(LocationObservations(observed[alpha], locked, pose_set_views(sim, alpha, configs, rng)))
     if progress:
         progress("steps 2-4")
-    q02, q03, q04, H = lc.i4_step2(s1, a_priori)
-    L = lc.i4_step3(s1, views, a_priori.L)
-    S, S_prime = lc.i4_step4(s1, views, L, H)
-    identified = I4Parameters(H=H, q02=q02, q03=q03, q04=q04, S=S, S_prime=S_prime, L=L)
+    identified, res = identify_i4(observations, a_priori)
     gaps_before = displacement_gaps(truth, a_priori, configs, rng)
     gaps_after = displacement_gaps(truth, identified, configs, rng)
-    res = np.concatenate(residuals)
     errors = np.abs(identified.as_array() - truth.as_array())
     return {
         "mechanism": "i4",
@@ -338,13 +339,13 @@ def displacement_gaps(truth: I4Parameters, model: I4Parameters, configs: list, r
 # ---------------------------------------------------------------- the Hexaglide-like experiment
 
 def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None) -> dict:
+                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
     """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22).
 
     `observed` (one leg tuple per camera location) overrides the default plan hexaglide_plan(camera_locations)."""
     observed = hexaglide_plan(camera_locations) if observed is None else observed
     return run_spatial("hexaglide", hexaglide_like(), Pose(np.eye(3), [0.0, 0.0, 0.5]), hexaglide_cameras, observed, STAGE2_STROKE,
-                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design)
+                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record)
 
 
 def delta_cameras(count: int) -> tuple[CameraModel, ...]:
@@ -364,7 +365,7 @@ def orthoglide_cameras(count: int) -> tuple[CameraModel, ...]:
 
 def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, stroke: float, noise_rad: float, seed: int,
                 images_per_locked_actuator: int = 5, pose_set_size: int = 20, angle_spread: float = 0.15, position_spread: float = 0.10,
-                universal: bool = False, progress=None, pose_design: PoseDesign | None = None) -> dict:
+                universal: bool = False, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
     """The general four steps (Table I) on a spatial mechanism with a rigid end-effector; eq. (20), (22) for the poses.
 
     design_and_points = (a-priori Mechanism, p_EB); the truth is it perturbed by a few mm and mrad. cameras(count) gives
@@ -380,23 +381,21 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
     rng = np.random.default_rng(seed)
     truth, p_EB_truth = perturbed(design, p_EB_design, rng)
     platform = RigidPlatform(p_EB_truth, nominal, position_spread=position_spread, angle_spread=angle_spread)
-    sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad, pose_design=pose_design)
+    sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_intrinsic_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_intrinsic_frames(truth, p_EB_truth)
-    locations, views, residuals, configs = [], [], [], [platform.sample(rng) for _ in range(pose_set_size)]
+    observations, configs = [], [platform.sample(rng) for _ in range(pose_set_size)]
     for alpha, legs in enumerate(observed):
         if progress:
             progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
-        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - stroke / 2, q_nominal[j] + stroke / 2], images_per_locked_actuator, rng)) for j in legs]
-        residuals += [p.residuals for p in per_leg]
-        locations.append(lc.LocationStep1(legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]), np.array([p.v_C for p in per_leg])))
-        views.append(pose_set_views(sim, alpha, configs, rng))
+        locked = tuple(tuple(step1_views(sim, alpha, j, [q_nominal[j] - stroke / 2, q_nominal[j] + stroke / 2], images_per_locked_actuator, rng))
+                       for j in legs)
+        observations.append(LocationObservations(legs, locked, pose_set_views(sim, alpha, configs, rng)))
     if progress:
         progress("steps 2-4")
-    base = lc.step2_base_frame(locations, prior_B)
-    lengths = lc.step3_lengths(locations, views, prior_B.lengths)
-    p_EB = lc.step4_platform_points(locations, views, lengths, prior_EB)
+    ident = identify_spatial(observations, prior_B, prior_EB)
+    locations, views, base, lengths, p_EB = ident.locations, [o.pose_set for o in observations], ident.base, ident.lengths, ident.p_EB
     pose_errors = []
     for loc, pv in zip(locations, views):
         X_CB = lc.camera_to_base(loc, pv, base)
@@ -411,7 +410,7 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
         params[key].update(val)
     pos = [abs(p["identified"] - p["truth"]) for k, p in params.items() if not k.startswith("w")]
     ang = [abs(p["identified"] - p["truth"]) for k, p in params.items() if k.startswith("w")]
-    res = np.concatenate(residuals)
+    res = ident.residuals
     pe = np.array(pose_errors)
     return {
         "mechanism": name,
@@ -427,7 +426,7 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
 
 
 def run_translational(name: str, noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5,
-                      pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None) -> dict:
+                      pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
     """The Delta-like or Orthoglide-like mechanism (models/mechanism_translational.py): the platform only translates
     (+- 0.15 m for the Delta, +- 0.08 m for the Orthoglide), every location sees the three legs unless `observed` says otherwise."""
     design = linear_delta() if name == "delta" else orthoglide_like()
@@ -435,7 +434,7 @@ def run_translational(name: str, noise_rad: float, seed: int, camera_locations: 
     cameras = delta_cameras if name == "delta" else orthoglide_cameras
     return run_spatial(name, design, Pose(np.eye(3), np.zeros(3)), cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
                        images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15 if name == "delta" else 0.08,
-                       universal=True, progress=progress, pose_design=pose_design)
+                       universal=True, progress=progress, pose_design=pose_design, record=record)
 
 
 def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
@@ -461,7 +460,7 @@ def planar_cameras(count: int) -> tuple[CameraModel, ...]:
 
 
 def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-               observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None) -> dict:
+               observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
     """The four-leg planar instance: revolute joints at A_j (eq. 5) and B_j, planar frames, eq. (10) and (18).
 
     Default plan: every location sees the four legs."""
@@ -474,27 +473,25 @@ def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_pe
     rng = np.random.default_rng(seed)
     truth, p_EB_truth = perturbed_planar(design, p_EB_design, rng)
     platform = PlanarPlatform(p_EB_truth)
-    sim = Simulation(truth, platform, planar_cameras(camera_locations), observed, noise_rad, pose_design=pose_design)
+    sim = Simulation(truth, platform, planar_cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_planar_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_planar_frames(truth, p_EB_truth)
-    locations, views, residuals, normal_errors = [], [], [], []
-    configs = [platform.sample(rng) for _ in range(pose_set_size)]
+    observations, configs = [], [platform.sample(rng) for _ in range(pose_set_size)]
     for alpha, legs in enumerate(observed):
         if progress:
             progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
-        per_leg = [lc.step1_leg(step1_views(sim, alpha, j, [q_nominal[j] - PLANAR_STROKE / 2, q_nominal[j] + PLANAR_STROKE / 2], images_per_locked_actuator, rng), revolute=True)
-                   for j in legs]
-        residuals += [p.residuals for p in per_leg]
-        n_C = sim.cameras[alpha].X_CW.rotate(truth.revolute_axis_B[0])
-        normal_errors += [float(np.arccos(min(1.0, abs(p.v_C @ n_C)))) for p in per_leg]
-        locations.append(lc.LocationStep1(legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]), np.array([p.v_C for p in per_leg])))
-        views.append(pose_set_views(sim, alpha, configs, rng))
+        locked = tuple(tuple(step1_views(sim, alpha, j, [q_nominal[j] - PLANAR_STROKE / 2, q_nominal[j] + PLANAR_STROKE / 2], images_per_locked_actuator, rng))
+                       for j in legs)
+        observations.append(LocationObservations(legs, locked, pose_set_views(sim, alpha, configs, rng)))
     if progress:
         progress("steps 2-4")
-    base = step2_planar(locations, prior_B)
-    lengths = lc.step3_lengths(locations, views, prior_B.lengths)
-    p_EB = step4_planar(locations, views, lengths, prior_EB)
+    ident = identify_spatial(observations, prior_B, prior_EB, planar=True)
+    locations, views, base, lengths, p_EB = ident.locations, [o.pose_set for o in observations], ident.base, ident.lengths, ident.p_EB
+    normal_errors = []
+    for alpha, loc in enumerate(locations):
+        n_C = sim.cameras[alpha].X_CW.rotate(truth.revolute_axis_B[0])
+        normal_errors += [float(np.arccos(min(1.0, abs(v @ n_C)))) for v in loc.v_C]
     seen_with_two = sorted(set().union(*(set(l) for l in observed if len(l) >= 3)))
     B_axis_errors = [float(np.arccos(min(1.0, abs(end_effector_joint_axis(locations, views, lengths, p_EB, j)[2])))) for j in seen_with_two]
     pose_errors = []
@@ -521,7 +518,7 @@ def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_pe
         "max_axis_angle_error_mrad": 1e3 * float(max(ang)),
         "max_normal_error_mrad": 1e3 * float(max(normal_errors)),
         "max_B_axis_error_mrad": 1e3 * float(max(B_axis_errors)) if B_axis_errors else None,
-        "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(np.concatenate(residuals) ** 2))),
+        "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(ident.residuals ** 2))),
         "joint_centre_error_rms_mm": centre_error_rms_mm(sim),
         "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
         "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
@@ -549,8 +546,9 @@ def planar_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
 
 
 def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, images_per_locked_actuator: int = 5,
-        pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, **i4_images) -> dict:
-    """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan.
+        pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, **i4_images) -> dict:
+    """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan. record: called with
+    each view as it is made (analysis.mechanism_recording.MechanismRecorder).
 
     i4_images: run_i4's camera, distortion, intrinsics, checkerboard_views (the I4 only)."""
     if camera_locations < 1:
@@ -558,14 +556,15 @@ def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, imag
     if mechanism == "i4":
         if observed is not None:
             raise CalibrationError("the I4 plan is fixed: every camera location sees the four legs (Section V-C)")
-        return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, **i4_images)
+        return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record,
+                      **i4_images)
     if mechanism == "hexaglide":
         return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                             pose_design=pose_design)
+                             pose_design=pose_design, record=record)
     if mechanism in ("delta", "orthoglide"):
         return run_translational(mechanism, noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                                 pose_design=pose_design)
+                                 pose_design=pose_design, record=record)
     if mechanism == "planar":
         return run_planar(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                          pose_design=pose_design)
+                          pose_design=pose_design, record=record)
     raise CalibrationError(f"unknown mechanism '{mechanism}' (choose from {', '.join(MECHANISMS)})")

@@ -15,7 +15,10 @@ DESCRIPTION = (
     "'planar': a four-leg planar mechanism (our own design) with revolute joints about the plane normal, calibrated in "
     "the planar frames of Section III-D (eq. 10 and 18); eq. (5) gives the normal at A_j (step 1) and at B_j (IV-D 2). "
     "'delta' (the Delta with linear actuators of Fig. 2) and 'orthoglide' (Orthoglide-like): three parallelogram legs, "
-    "a translating platform, our own dimensions (docs/calibrate_mechanism.md)."
+    "a translating platform, our own dimensions (docs/calibrate_mechanism.md). "
+    "--record FILE.mcap|DIR also writes the simulated views as a recording; --input BAG|DIR calibrates a recorded "
+    "one (per image: camera location, step, encoders, bar edge points; docs/recordings.md) from the mechanism's "
+    "a-priori model."
 )
 DEFAULT_NOISE_DEG = 0.0007  # gives joint centres at about 1 mm (eq. 4 residuals), as in Section V-E
 
@@ -52,6 +55,12 @@ def add_arguments(p):
     # -- end designed poses --
     p.add_argument("--json", action="store_true", help="print the result JSON on stdout")
     p.add_argument("--out", metavar="DIR", help="write DIR/result.json and DIR/report.md")
+    # --- recordings (docs/recordings.md)
+    p.add_argument("--input", metavar="BAG|DIR", help="calibrate from a recorded mechanism calibration (an .mcap/.db3 bag "
+                   "or a folder) instead of a simulation; --mechanism names its a-priori model")
+    p.add_argument("--record", metavar="FILE.mcap|FILE.db3|DIR", help="also write the simulated views as a recording "
+                   "(bar edge points through recording.distortion, encoders, labels), the truth beside it")
+    p.add_argument("--quiet", action="store_true", help="with --input: no progress bar")
 
 
 def parse_plan(text: str | None):
@@ -111,6 +120,10 @@ def run(args) -> int:
     from legvision.models.io import to_json_text, write_json_atomic, write_text_atomic
 
     cfg = load_config(args.config, args.set)
+    # -- recordings (issue 18, x18): --input calibrates a recorded mechanism calibration --
+    if args.input:
+        return run_input(args, cfg)
+    # -- end recordings --
     # -- rendered images of the I4 (issue 15, x15) --
     rendered = {}
     if args.camera == "rendered" or args.distortion is not None:
@@ -144,6 +157,15 @@ def run(args) -> int:
     seed = checked_seed(cfg, args.seed)
     if args.out:
         claim_output_folder(args.out, args)
+    record = None  # -- recordings (issue 18, x18): --record writes the simulated views --
+    if args.record:
+        from legvision.analysis.mechanism_recording import MechanismRecorder
+        from legvision.cli.recorded import check_record_path
+
+        if args.design_curve is not None:
+            raise CalibrationError("--record writes one simulated calibration: not with --design-curve")
+        check_record_path(args.record)
+        record = MechanismRecorder(cfg, args.record, args.mechanism)
     observed = parse_plan(args.legs)
     if args.camera_locations is not None:
         locations = args.camera_locations
@@ -168,7 +190,7 @@ def run(args) -> int:
         return 0
 
     result = run_experiment(args.mechanism, np.deg2rad(noise_deg), seed, locations, args.images_per_actuator, args.pose_set, observed, progress,
-                            pose_design=pose_design, **rendered)
+                            pose_design=pose_design, record=record, **rendered)
     result = {"noise_deg": noise_deg, "seed": seed, "camera_locations": locations, "images_per_locked_actuator": args.images_per_actuator,
               "pose_set_size": args.pose_set, **({"design": args.design, "candidates": args.candidates} if pose_design else {}), **result}
     if args.out:
@@ -178,9 +200,45 @@ def run(args) -> int:
         write_json_atomic(out / "result.json", result)
         write_text_atomic(out / "report.md", report_markdown(result))
         progress(f"wrote {out / 'result.json'} and {out / 'report.md'}")
+    if record is not None:
+        progress(f"recorded {record.count} views in {args.record}, the truth in {record.finish(result)}")
     if args.json:
         print(to_json_text(result))
     else:
         keys = [k for k in result if k.endswith(("_mm", "_um_before", "_um_after", "_mm_before", "_mm_after", "_mrad")) and result[k] is not None]
         print("\n".join(f"{k}: {result[k]:.6g}" for k in keys))
+    return 0
+
+
+def run_input(args, cfg) -> int:
+    """--input: steps 1-4 of Table I on a recorded mechanism calibration (analysis.mechanism_recording); writes
+    DIR/result.json with --out. A defective recording: one line naming it, exit 2."""
+    from legvision.analysis.mechanism_experiment import MECHANISMS
+    from legvision.analysis.mechanism_recording import calibrate_mechanism_recording
+    from legvision.cli.common import claim_output_folder
+    from legvision.models.errors import ConfigError
+    from legvision.models.io import to_json_text, write_json_atomic
+    from legvision.models.progress import progress_callback
+
+    if args.record or args.legs or args.camera_locations is not None:
+        raise ConfigError("--input reads the plan from the recording: not with --record, --legs or --camera-locations")
+    if args.mechanism not in MECHANISMS:
+        raise ConfigError(f"unknown mechanism '{args.mechanism}' (choose from {', '.join(MECHANISMS)})")
+    if args.out:
+        claim_output_folder(args.out, args)
+    result = calibrate_mechanism_recording(cfg, args.mechanism, args.input, progress_callback("calibrate-mechanism --input", not args.quiet, unit="view"))
+    if args.out:
+        write_json_atomic(f"{args.out}/result.json", result)
+    if args.json:
+        print(to_json_text(result), end="")
+        return 0
+    print(f"{args.mechanism} calibrated from {args.input}: {result['views']} views, {result['camera_locations']} camera location(s) "
+          f"seeing legs {result['observed_legs']}; joint centres RMS {result['joint_centre_rms_mm']:.3f} mm (eq. 4 residuals)")
+    for name, p in result["parameters"].items():
+        print(f"  {name}: {p['identified']:.6f} (a priori {p['a_priori']:.6f}" + (f", truth {p['truth']:.6f})" if "truth" in p else ")"))
+    if "max_parameter_error_mm" in result:
+        print(f"  against the recording's truth: largest parameter error {result['max_parameter_error_mm']:.4f} mm"
+              + (f", axes {result['max_axis_error_mrad']:.4f} mrad" if "max_axis_error_mrad" in result else ""))
+    if args.out:
+        print(f"  results in {args.out}/result.json")
     return 0

@@ -229,6 +229,8 @@ class RecordingConfig:
     joint_names: tuple[str, ...] = _field(("leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6"),
                                           "joint names of legs 0..5 in the JointState messages (and the folder's CSV columns)",
                                           length=6)
+    mechanism_views_topic: str = _field("/mechanism/bar_edges", "calibrate-mechanism --input: legvision_msgs/MechanismView "
+                                        "topic (per image: location, step, bar edge points; docs/recordings.md)")
     match_tolerance_s: float = _field(0.005, "an image and an encoder reading pair when their stamps differ by at most this, s",
                                       positive=True)
     distortion: tuple[float, float, float, float, float] = _field(

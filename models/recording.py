@@ -8,7 +8,8 @@ intrinsics.json). Both readers give the same streams, read lazily (bounded memor
 - `reader.images()`: ImageSample(index, time_ns, decode) in recorded order, decoded on demand;
 - `reader.joint_states()`: JointSample(index, time_ns, q) with q the six leg lengths (m) in leg order.
 
-`paired_frames` pairs each image with the encoder reading nearest in time (within a tolerance), streaming,
+`paired_frames` pairs each image with the encoder reading nearest in time (within a tolerance), streaming
+(`paired_samples` does the same for the views of a mechanism recording, models.mechanism_recording),
 and turns every defect of a real file into a RecordingError naming the topic, frame or time: a missing or
 unreadable image, an image of another size than the intrinsics, a time going backwards, an image without
 an encoder reading (and, for a calibration set, an encoder reading without an image).
@@ -147,40 +148,49 @@ def decode_frame(sample: ImageSample, intrinsics: Intrinsics) -> np.ndarray:
     return rgb
 
 
-def paired_frames(reader, tolerance_s: float, every_reading_needs_image: bool = False) -> Iterator[Frame]:
-    """Each image with the encoder reading nearest in time within `tolerance_s`, streamed in time order.
+def paired_samples(samples, reader, tolerance_s: float, every_reading_needs_sample: bool = False,
+                   what: str = "frame") -> Iterator[tuple]:
+    """(sample, JointSample): each sample of the stream `samples` (index, time_ns, where: images, or a mechanism
+    recording's views) with the encoder reading nearest in time within `tolerance_s`, streamed in time order.
 
-    every_reading_needs_image: a calibration set (one photograph per configuration): an encoder reading
-    with no image within the tolerance is an error too. Frames yielded before an error stay valid:
+    every_reading_needs_sample: a calibration set (one photograph per configuration): an encoder reading
+    with no sample within the tolerance is an error too. Pairs yielded before an error stay valid:
     a caller keeps what it processed, then reports the error.
     """
     tol = int(round(tolerance_s * 1e9))
     joints = _checked_times(reader.joint_states(), reader.joint_states_name)
     window: deque = deque()  # [JointSample, matched]
     pending = next(joints, None)
+    noun = "image" if what == "frame" else what
 
     def drop(reading, matched):
-        if every_reading_needs_image and not matched:
+        if every_reading_needs_sample and not matched:
             raise RecordingError(f"{reader.joint_states_name}: encoder reading {reading.index} at {seconds(reading.time_ns)} "
-                                 f"has no image within {tolerance_s:g} s")
+                                 f"has no {noun} within {tolerance_s:g} s")
 
-    for img in _checked_times(reader.images(), reader.images_name):
-        while pending is not None and pending.time_ns <= img.time_ns + tol:
+    for s in _checked_times(samples, reader.images_name if what == "frame" else reader.views_name):
+        while pending is not None and pending.time_ns <= s.time_ns + tol:
             window.append([pending, False])
             pending = next(joints, None)
-        while window and window[0][0].time_ns < img.time_ns - tol:
+        while window and window[0][0].time_ns < s.time_ns - tol:
             drop(*window.popleft())
         if not window:
-            raise RecordingError(f"{img.where}: frame {img.index} at {seconds(img.time_ns)} has no encoder reading "
+            raise RecordingError(f"{s.where}: {what} {s.index} at {seconds(s.time_ns)} has no encoder reading "
                                  f"({reader.joint_states_name}) within {tolerance_s:g} s")
-        best = min(window, key=lambda w: abs(w[0].time_ns - img.time_ns))
+        best = min(window, key=lambda w: abs(w[0].time_ns - s.time_ns))
         best[1] = True
-        yield Frame(img.index, img.time_ns, decode_frame(img, reader.intrinsics), best[0].q, best[0].time_ns)
+        yield s, best[0]
     for reading, matched in window:
         drop(reading, matched)
     while pending is not None:
         drop(pending, False)
         pending = next(joints, None)
+
+
+def paired_frames(reader, tolerance_s: float, every_reading_needs_image: bool = False) -> Iterator[Frame]:
+    """Each image (decoded, its size checked) with the encoder reading nearest in time: paired_samples."""
+    for img, joint in paired_samples(reader.images(), reader, tolerance_s, every_reading_needs_image):
+        yield Frame(img.index, img.time_ns, decode_frame(img, reader.intrinsics), joint.q, joint.time_ns)
 
 
 def is_bag(path: str | Path) -> bool:

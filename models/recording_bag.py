@@ -5,7 +5,8 @@ Topics (recording.* of the configuration): images as sensor_msgs/Image (rgb8, bg
 sensor_msgs/CompressedImage (JPEG, PNG); sensor_msgs/CameraInfo (K, plumb-bob D; the first message is used);
 sensor_msgs/JointState whose `position` holds the leg lengths (m), found by `name` (recording.joint_names).
 Times are the messages' header stamps. A bag here is one .mcap or .db3 file (rosbags and `ros2 bag` read
-both), or a rosbag2 folder (metadata.yaml) for reading.
+both), or a rosbag2 folder (metadata.yaml) for reading. A mechanism recording (models.mechanism_recording) has
+legvision_msgs/msg/MechanismView messages on recording.mechanism_views_topic in place of the images.
 """
 from __future__ import annotations
 
@@ -17,13 +18,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from legvision.models.errors import RecordingError
+from legvision.models.mechanism_recording import VIEW_MSG, VIEW_TYPE, edge_rows, make_view
 from legvision.models.recording import Carrier, ImageSample, Intrinsics, JointSample, seconds
 from legvision.models.recording_folder import encode_image
 
 TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
+TYPESTORE.register(get_types_from_msg(VIEW_MSG, VIEW_TYPE))  # a mechanism recording's views; the bag stores the definition
 IMAGE, COMPRESSED = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage"
 CAMERA_INFO, JOINT_STATE = "sensor_msgs/msg/CameraInfo", "sensor_msgs/msg/JointState"
 FRAME_ID = "camera"
@@ -40,9 +43,11 @@ def _stamp_ns(msg) -> int:
 
 
 class BagRecordingWriter(Carrier):
-    """Writes one .mcap or .db3 bag file (refuses an existing one): images, camera info, joint states."""
+    """Writes one .mcap or .db3 bag file (refuses an existing one): images (or a mechanism recording's views),
+    camera info, joint states named `joint_names` (default recording.joint_names)."""
 
-    def __init__(self, path: str | Path, intrinsics: Intrinsics, rec, jpeg_quality: int = 0):
+    def __init__(self, path: str | Path, intrinsics: Intrinsics, rec, jpeg_quality: int = 0, joint_names=None,
+                 mechanism_views: bool = False):
         self.path = Path(path)
         if self.path.exists():
             raise RecordingError(f"{self.path} exists; a recording is written to a new file")
@@ -53,8 +58,12 @@ class BagRecordingWriter(Carrier):
         self._writer = Writer(self._bag, version=Writer.VERSION_LATEST, storage_plugin=plugin)
         self._writer.open()
         self.intrinsics, self.rec, self.jpeg_quality = intrinsics, rec, jpeg_quality
-        image_type = COMPRESSED if jpeg_quality else IMAGE
-        self._image = self._writer.add_connection(rec.image_topic, image_type, typestore=TYPESTORE)
+        self.joint_names = list(rec.joint_names if joint_names is None else joint_names)
+        if mechanism_views:
+            self._views = self._writer.add_connection(rec.mechanism_views_topic, VIEW_TYPE, typestore=TYPESTORE)
+        else:
+            image_type = COMPRESSED if jpeg_quality else IMAGE
+            self._image = self._writer.add_connection(rec.image_topic, image_type, typestore=TYPESTORE)
         self._info = self._writer.add_connection(rec.camera_info_topic, CAMERA_INFO, typestore=TYPESTORE)
         self._joints = self._writer.add_connection(rec.joint_states_topic, JOINT_STATE, typestore=TYPESTORE)
         self.count = 0
@@ -62,10 +71,24 @@ class BagRecordingWriter(Carrier):
     def _write(self, conn, time_ns, msg):
         self._writer.write(conn, int(time_ns), TYPESTORE.serialize_cdr(msg, conn.msgtype))
 
-    def write_image(self, time_ns: int, rgb: np.ndarray) -> None:
-        rgb = np.ascontiguousarray(rgb[..., :3])
+    def _first(self, time_ns: int) -> None:
+        """The camera info, once, with the first image or view."""
         if self.count == 0:
             self._write(self._info, time_ns, self._camera_info(time_ns))
+        self.count += 1
+
+    def write_view(self, time_ns: int, location: int, kind: str, leg: int, group: int, view_edges: dict) -> None:
+        """One view of a mechanism recording (labels 0-based, leg -1 for a pose; written 1-based)."""
+        self._first(time_ns)
+        rows = np.array(edge_rows(view_edges), float).reshape(-1, 5)
+        ints = rows[:, :3].astype(np.uint32)
+        self._write(self._views, time_ns, _T[VIEW_TYPE](header=_header(time_ns), location=location + 1, kind=kind, leg=leg + 1,
+                                                       group=group + 1, point_leg=ints[:, 0].copy(), point_bar=ints[:, 1].copy(),
+                                                       point_edge=ints[:, 2].copy(), x=rows[:, 3].copy(), y=rows[:, 4].copy()))
+
+    def write_image(self, time_ns: int, rgb: np.ndarray) -> None:
+        rgb = np.ascontiguousarray(rgb[..., :3])
+        self._first(time_ns)
         if self.jpeg_quality:
             data, _ = encode_image(rgb, self.jpeg_quality)
             msg = _T[COMPRESSED](header=_header(time_ns), format="jpeg", data=np.frombuffer(data, np.uint8))
@@ -74,10 +97,9 @@ class BagRecordingWriter(Carrier):
             msg = _T[IMAGE](header=_header(time_ns), height=h, width=w, encoding="rgb8", is_bigendian=0, step=3 * w,
                             data=rgb.reshape(-1))
         self._write(self._image, time_ns, msg)
-        self.count += 1
 
     def write_joint_state(self, time_ns: int, q: np.ndarray) -> None:
-        msg = _T[JOINT_STATE](header=_header(time_ns), name=list(self.rec.joint_names),
+        msg = _T[JOINT_STATE](header=_header(time_ns), name=self.joint_names,
                               position=np.asarray(q, float), velocity=np.zeros(0), effort=np.zeros(0))
         self._write(self._joints, time_ns, msg)
 
@@ -103,21 +125,24 @@ class BagRecordingWriter(Carrier):
 
 
 class BagRecordingReader(Carrier):
-    """Reads a bag (an .mcap/.db3 file or a rosbag2 folder); `rec` gives the topic and joint names."""
+    """Reads a bag (an .mcap/.db3 file or a rosbag2 folder); `rec` gives the topic and joint names (`joint_names`
+    overrides recording.joint_names); mechanism_views: a mechanism recording (views, not images)."""
 
-    def __init__(self, path: str | Path, rec):
+    def __init__(self, path: str | Path, rec, joint_names=None, mechanism_views: bool = False):
         self.path, self.rec = Path(path), rec
+        self.joint_names = list(rec.joint_names if joint_names is None else joint_names)
         if not self.path.exists():
             raise RecordingError(f"{self.path}: no such bag")
         self.images_name, self.joint_states_name = rec.image_topic, rec.joint_states_topic
+        self.views_name = rec.mechanism_views_topic
         with self._open() as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
-        wanted = {rec.image_topic: (IMAGE, COMPRESSED), rec.camera_info_topic: (CAMERA_INFO,),
-                  rec.joint_states_topic: (JOINT_STATE,)}
+        first = {rec.mechanism_views_topic: (VIEW_TYPE,)} if mechanism_views else {rec.image_topic: (IMAGE, COMPRESSED)}
+        wanted = {**first, rec.camera_info_topic: (CAMERA_INFO,), rec.joint_states_topic: (JOINT_STATE,)}
         for topic, types in wanted.items():
             if topic not in topics:
                 raise RecordingError(f"{self.path}: no topic {topic} (topics: {', '.join(sorted(topics)) or 'none'}; "
-                                     "set recording.image_topic, camera_info_topic, joint_states_topic)")
+                                     "set recording.image_topic, camera_info_topic, joint_states_topic, mechanism_views_topic)")
             if topics[topic] not in types:
                 raise RecordingError(f"{self.path}: topic {topic} is {topics[topic]}, expected {' or '.join(types)}")
         self.intrinsics = self._read_intrinsics()
@@ -162,8 +187,19 @@ class BagRecordingReader(Carrier):
         for k, msgtype, msg in self._messages(topic):
             yield ImageSample(k, _stamp_ns(msg), lambda m=msg, t=msgtype: _decode(m, t), topic)
 
+    def views(self):
+        """The views of a mechanism recording (models.mechanism_recording.MechanismView), in the bag's order."""
+        topic = self.rec.mechanism_views_topic
+        for k, _, m in self._messages(topic):
+            points = zip(np.asarray(m.point_leg, int), np.asarray(m.point_bar, int), np.asarray(m.point_edge, int),
+                         np.asarray(m.x, float), np.asarray(m.y, float))
+            if not len(m.point_leg) == len(m.point_bar) == len(m.point_edge) == len(m.x) == len(m.y):
+                raise RecordingError(f"{topic}: message {k} at {seconds(_stamp_ns(m))}: point_leg, point_bar, point_edge, x and y "
+                                     "differ in length")
+            yield make_view(k, _stamp_ns(m), int(m.location), m.kind, int(m.leg), int(m.group), points, topic)
+
     def joint_states(self):
-        topic, names = self.rec.joint_states_topic, list(self.rec.joint_names)
+        topic, names = self.rec.joint_states_topic, self.joint_names
         for k, _, msg in self._messages(topic):
             t = _stamp_ns(msg)
             have = list(msg.name)

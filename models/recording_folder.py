@@ -7,6 +7,7 @@
 
 The column names of joint_states.csv are recording.joint_names of the configuration (legs 0..5). Rows are
 read and written one at a time (the writer flushes each row: an interrupted recording stays readable).
+A mechanism recording (models.mechanism_recording) has views.csv and bar_edges.csv; its images.csv is empty.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import cv2
 import numpy as np
 
 from legvision.models.errors import RecordingError
+from legvision.models.mechanism_recording import FolderViewsWriter, read_folder_views
 from legvision.models.recording import Carrier, ImageSample, Intrinsics, JointSample, load_intrinsics
 
 INTRINSICS, IMAGES, JOINTS = "intrinsics.json", "images.csv", "joint_states.csv"
@@ -40,7 +42,7 @@ def encode_image(rgb: np.ndarray, jpeg_quality: int) -> tuple[bytes, str]:
 class FolderRecordingWriter(Carrier):
     """Writes a recording folder (refuses an existing non-empty folder); use as a context manager."""
 
-    def __init__(self, path: str | Path, intrinsics: Intrinsics, joint_names, jpeg_quality: int = 0):
+    def __init__(self, path: str | Path, intrinsics: Intrinsics, joint_names, jpeg_quality: int = 0, mechanism_views: bool = False):
         self.path = Path(path)
         if self.path.exists() and any(self.path.iterdir()):
             raise RecordingError(f"{self.path} exists and is not empty; a recording is written into a new folder")
@@ -53,6 +55,8 @@ class FolderRecordingWriter(Carrier):
         self._image_rows.writerow(["time_ns", "file"])
         self._joint_rows.writerow(["time_ns", *joint_names])
         self.count = 0
+        self._views = FolderViewsWriter(self.path) if mechanism_views else None
+        self.write_view = self._views.write_view if mechanism_views else None
 
     def write_image(self, time_ns: int, rgb: np.ndarray) -> None:
         data, suffix = encode_image(rgb, self.jpeg_quality)
@@ -69,6 +73,8 @@ class FolderRecordingWriter(Carrier):
     def close(self) -> None:
         self._images.close()
         self._joints.close()
+        if self._views is not None:
+            self._views.close()
 
 
 def _rows(path: Path):
@@ -99,6 +105,11 @@ class FolderRecordingReader(Carrier):
         self.intrinsics = load_intrinsics(self.path / INTRINSICS)
         self.images_name = str(self.path / IMAGES)
         self.joint_states_name = str(self.path / JOINTS)
+        self.views_name = str(self.path / "views.csv")
+
+    def views(self):
+        """The views of a mechanism recording (models.mechanism_recording)."""
+        return read_folder_views(self.path)
 
     def images(self):
         rows = _rows(self.path / IMAGES)
