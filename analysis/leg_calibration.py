@@ -84,13 +84,18 @@ def leg_joint_centre(views: LockedActuatorViews) -> tuple[np.ndarray, np.ndarray
 
 def step1_leg(positions: list[LockedActuatorViews], revolute: bool = False) -> Step1Leg:
     """Step 1 for one leg (Table I): eq. (4) at each actuator position, eq. (6) between the first and
-    last, A_j^0 = A_j^m - q^m w_j averaged over positions, eq. (5) from all orientations if revolute."""
+    last, A_j^0 = A_j^m - q^m w_j averaged over positions, eq. (5) from all orientations if revolute, with
+    its sign such that det(w, mean u, v) >= 0 (the design's axes follow the same rule: v = w x u at home)."""
     if len(positions) < 2:
         raise CalibrationError("step 1 needs the leg observed at two actuator positions (eq. 6)")
     centres, residuals = zip(*(leg_joint_centre(p) for p in positions))
     w = actuator_axis(centres[0], centres[-1], positions[0].q, positions[-1].q)
     A0 = np.mean([c - p.q * w for c, p in zip(centres, positions)], axis=0)
-    v = revolute_axis(np.concatenate([p.u_C.mean(axis=1) for p in positions])) if revolute else np.full(3, np.nan)
+    v = np.full(3, np.nan)
+    if revolute:
+        u = np.concatenate([p.u_C.mean(axis=1) for p in positions])
+        v = revolute_axis(u)
+        v = v if np.cross(w, u.mean(axis=0)) @ v >= 0 else -v  # eq. (5) gives v up to sign; F1 needs one: along w x u
     return Step1Leg(A0, w, v, np.concatenate(residuals))
 
 

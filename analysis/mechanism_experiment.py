@@ -18,7 +18,7 @@ from legvision.analysis.identifiability import I4_COUNTS, check_plan
 from legvision.analysis.mechanism_design import PoseDesign, choose_poses
 from legvision.analysis.mechanism_images import DEFAULT_DISTORTION, SUPERSAMPLE, RenderedBars, checkerboard_intrinsics
 from legvision.analysis.mechanism_identification import LocationObservations, identify_i4, identify_spatial
-from legvision.analysis.mechanism_joint_axes import end_effector_joint_axis
+from legvision.analysis.mechanism_joint_axes import end_effector_joint_axis, universal_joint_axes
 from legvision.models.camera import CameraModel, look_at, segments_visible
 from legvision.models.errors import CalibrationError, KinematicsError
 from legvision.models.mechanism import Mechanism, hexaglide_like, in_intrinsic_frames, perturbed, rigid_platform_points
@@ -31,6 +31,7 @@ from legvision.models.mechanism_i4 import (
     i4_mechanism,
     i4_plate_points,
 )
+from legvision.models.mechanism_joints import HOME, delta_with_universal_joints, hexaglide_with_revolute_joints, joint_residuals, perturbed_axes, project_pose
 from legvision.models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
 from legvision.models.mechanism_planar import in_planar_frames, perturbed_planar, planar_4prr, planar_platform_points
 from legvision.models.mechanism_translational import linear_delta, orthoglide_like
@@ -39,7 +40,7 @@ from legvision.models.recording import Intrinsics
 from legvision.models.pose import Pose
 from legvision.models.so3 import rotation_angle_between, rotation_from_rotvec, unit
 
-MECHANISMS = ("i4", "hexaglide", "planar", "delta", "orthoglide")
+MECHANISMS = ("i4", "hexaglide", "hexaglide-revolute", "planar", "delta", "delta-universal", "orthoglide")
 BOARD_NOISE_STD = 0.2e-3  # m, calibration-board displacement noise (Section V-E)
 STAGE2_STROKE = 0.3  # m between the two locked actuator positions of step 1 (eq. 6), Hexaglide
 PLANAR_STROKE = 0.16  # the same for the planar instance
@@ -66,6 +67,34 @@ class RigidPlatform:
 
     def translated(self, X_BE: Pose, t_B: np.ndarray) -> Pose:
         return Pose(X_BE.R, X_BE.p + t_B)
+
+
+@dataclass(frozen=True)
+class ConstrainedPlatform(RigidPlatform):
+    """A rigid end-effector whose legs have revolute joints at A_j or B_j (models/mechanism_joints.py): every pose
+    is projected onto the joints' constraints, and a locked pose also onto q_leg = q_lock."""
+
+    mechanism: Mechanism | None = None
+    v_EB: np.ndarray | None = None
+    universal: tuple | None = None  # (a_B, b_E): outer axes of the universal joints of PUU legs (models/mechanism_joints.py)
+
+    def _residuals(self, extra=None):
+        def residuals(X):
+            r = joint_residuals(self.mechanism, self.p_EB, self.v_EB, X, self.universal)
+            return r if extra is None else np.append(r, extra(X))
+        return residuals
+
+    def sample(self, rng: np.random.Generator) -> Pose:
+        for _ in range(50):
+            try:
+                return project_pose(RigidPlatform.sample(self, rng), self._residuals())
+            except KinematicsError:
+                continue
+        raise KinematicsError(f"{self.mechanism.name}: no pose satisfying the joint constraints in 50 draws")
+
+    def lock(self, X_BE: Pose, leg: int, q_lock: float) -> Pose:
+        """The pose near X_BE with actuator `leg` at q_lock (and the joint constraints)."""
+        return project_pose(X_BE, self._residuals(lambda X: self.mechanism.actuator_positions(self.points(X))[leg] - q_lock))
 
 
 @dataclass(frozen=True)
@@ -144,13 +173,15 @@ def observe(sim: Simulation, alpha: int, config, rng) -> tuple[np.ndarray, np.nd
 def locked_configurations(sim: Simulation, leg: int, q_lock: float, count: int, rng) -> list:
     """Step 1, stage 1: `count` end-effector configurations with actuator `leg` at q_lock.
 
-    A random configuration is translated along w_leg by q_lock - q_leg, which moves q_leg by exactly that.
+    A random configuration is translated along w_leg by q_lock - q_leg, which moves q_leg by exactly that (a
+    ConstrainedPlatform then projects it back onto its joint constraints with q_leg = q_lock).
     """
     out = []
     for _ in range(count):
         c = sim.platform.sample(rng)
         q = sim.mechanism.actuator_positions(sim.platform.points(c))
-        out.append(sim.platform.translated(c, (q_lock - q[leg]) * sim.mechanism.w_B[leg]))
+        c = sim.platform.translated(c, (q_lock - q[leg]) * sim.mechanism.w_B[leg])
+        out.append(sim.platform.lock(c, leg, q_lock) if isinstance(sim.platform, ConstrainedPlatform) else c)
     return out
 
 
@@ -365,25 +396,40 @@ def orthoglide_cameras(count: int) -> tuple[CameraModel, ...]:
 
 def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, stroke: float, noise_rad: float, seed: int,
                 images_per_locked_actuator: int = 5, pose_set_size: int = 20, angle_spread: float = 0.15, position_spread: float = 0.10,
-                universal: bool = False, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+                universal: bool = False, progress=None, pose_design: PoseDesign | None = None, record=None, v_EB_design: np.ndarray | None = None,
+                universal_axes_design: tuple | None = None) -> dict:
     """The general four steps (Table I) on a spatial mechanism with a rigid end-effector; eq. (20), (22) for the poses.
 
     design_and_points = (a-priori Mechanism, p_EB); the truth is it perturbed by a few mm and mrad. cameras(count) gives
     the camera locations, `observed` the legs each sees. universal=True: the joints at A_j and B_j are universal (the
     parallelogram legs), whose axes step 4 would identify (IV-D 2-3) if they changed the kinematics; here they do not.
+    Revolute joints: at A_j where the design has an axis (eq. 5 in step 1, then F1), at B_j where v_EB_design (n, 3; NaN
+    rows for others) has one (IV-D 2: eq. 5 on the leg directions carried into {E} by eq. 20); universal joints at A_j
+    and B_j whose axes act on the kinematics where universal_axes_design = (a_B, b_E) has rows (IV-D 3). The poses then
+    satisfy their constraints (ConstrainedPlatform).
     """
     design, p_EB_design = design_and_points
     observed = tuple(tuple(sorted(set(l))) for l in observed)
     camera_locations = len(observed)
     legs_all = tuple(range(design.n_legs))
-    check_plan(design.n_legs, list(observed), images_per_locked_actuator=images_per_locked_actuator, actuator_positions=2, pose_set_size=pose_set_size,
-               universal_legs=legs_all if universal else (), universal_legs_B=legs_all if universal else ())
+    revolute_A = tuple(int(j) for j in np.flatnonzero(design.revolute))
+    revolute_B = () if v_EB_design is None else tuple(int(j) for j in np.flatnonzero(np.all(np.isfinite(v_EB_design), axis=1)))
+    universal_AB = () if universal_axes_design is None else tuple(int(j) for j in np.flatnonzero(np.all(np.isfinite(universal_axes_design[0]), axis=1)))
+    universal_legs = legs_all if universal else universal_AB
+    check_plan(design.n_legs, list(observed), revolute_legs=revolute_A, images_per_locked_actuator=images_per_locked_actuator, actuator_positions=2,
+               pose_set_size=pose_set_size, universal_legs=universal_legs, universal_legs_B=universal_legs, revolute_legs_B=revolute_B)
     rng = np.random.default_rng(seed)
     truth, p_EB_truth = perturbed(design, p_EB_design, rng)
-    platform = RigidPlatform(p_EB_truth, nominal, position_spread=position_spread, angle_spread=angle_spread)
+    if revolute_A or revolute_B or universal_AB:
+        v_EB_truth = perturbed_axes(v_EB_design, rng) if revolute_B else np.full((design.n_legs, 3), np.nan)
+        universal_truth = None if not universal_AB else tuple(perturbed_axes(v, rng) for v in universal_axes_design)
+        platform = ConstrainedPlatform(p_EB_truth, nominal, position_spread, angle_spread, mechanism=truth, v_EB=v_EB_truth,
+                                       universal=universal_truth)
+    else:
+        platform = RigidPlatform(p_EB_truth, nominal, position_spread=position_spread, angle_spread=angle_spread)
     sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
-    prior_B, prior_EB, _, _ = in_intrinsic_frames(design, p_EB_design)
+    prior_B, prior_EB, X_oB_prior, X_oE_prior = in_intrinsic_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_intrinsic_frames(truth, p_EB_truth)
     observations, configs = [], [platform.sample(rng) for _ in range(pose_set_size)]
     for alpha, legs in enumerate(observed):
@@ -412,17 +458,59 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
     ang = [abs(p["identified"] - p["truth"]) for k, p in params.items() if k.startswith("w")]
     res = ident.residuals
     pe = np.array(pose_errors)
+    joint_axes = {}
+    if revolute_A or revolute_B:
+        A_err = [axis_angle(base.revolute_axis_B[j], true_B.revolute_axis_B[j]) for j in revolute_A]
+        B_err = [axis_angle(end_effector_joint_axis(locations, views, lengths, p_EB, j), X_oE.R.T @ platform.v_EB[j]) for j in revolute_B]
+        joint_axes = {"revolute_legs_A": [j + 1 for j in revolute_A], "revolute_legs_B": [j + 1 for j in revolute_B],
+                      "max_A_axis_error_mrad": 1e3 * max(A_err) if A_err else None, "max_B_axis_error_mrad": 1e3 * max(B_err) if B_err else None}
+    if universal_AB:
+        U_err = []
+        for j in universal_AB:  # a priori and truth in the intrinsic frames {B}, {E}
+            a, b = universal_joint_axes(locations, views, replace(base, lengths=lengths), lengths, p_EB, j,
+                                        X_oB_prior.R.T @ universal_axes_design[0][j], X_oE_prior.R.T @ universal_axes_design[1][j])
+            U_err.append((axis_angle(a, X_oB.R.T @ platform.universal[0][j]), axis_angle(b, X_oE.R.T @ platform.universal[1][j])))
+        U_err = np.array(U_err)
+        joint_axes.update({"universal_legs": [j + 1 for j in universal_AB], "max_universal_A_axis_error_mrad": 1e3 * float(U_err[:, 0].max()),
+                           "max_universal_B_axis_error_mrad": 1e3 * float(U_err[:, 1].max())})
     return {
         "mechanism": name,
         "observed_legs": [[j + 1 for j in l] for l in observed],
         "parameters": params,
         "max_parameter_error_mm": 1e3 * float(max(pos)),
         "max_axis_component_error_mrad": 1e3 * float(max(ang)),
+        **joint_axes,
         "joint_centre_rms_mm": 1e3 * float(np.sqrt(np.mean(res**2))),
         "joint_centre_error_rms_mm": centre_error_rms_mm(sim),
         "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
         "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
     }
+
+
+def axis_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (rad) between two joint axes, whatever their signs (atan2 of |a x b| and |a . b|: no arccos floor)."""
+    a, b = unit(a), unit(b)
+    return float(np.arctan2(np.linalg.norm(np.cross(a, b)), abs(float(a @ b))))
+
+
+def run_revolute_hexaglide(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
+                           observed=None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+    """The Hexaglide-like mechanism with a revolute joint at A_1 (eq. 5) and one at B_4 (IV-D 2), models/mechanism_joints.py."""
+    mech, p_EB, v_EB = hexaglide_with_revolute_joints()
+    observed = hexaglide_plan(camera_locations) if observed is None else observed
+    return run_spatial(mech.name, (mech, p_EB), HOME, hexaglide_cameras, observed, STAGE2_STROKE, noise_rad, seed, images_per_locked_actuator,
+                       pose_set_size, progress=progress, pose_design=pose_design, record=record, v_EB_design=v_EB)
+
+
+def run_universal_delta(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
+                        observed=None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+    """The 3-PUU Delta-like mechanism with universal joints at A_j and B_j whose axes act on the kinematics
+    (models/mechanism_joints.delta_with_universal_joints); the axes from Section IV-D 3."""
+    mech, p_EB, axes = delta_with_universal_joints()
+    observed = tuple((0, 1, 2) for _ in range(camera_locations)) if observed is None else observed
+    return run_spatial(mech.name, (mech, p_EB), Pose(np.eye(3), np.zeros(3)), delta_cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
+                       images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15, progress=progress,
+                       pose_design=pose_design, record=record, universal_axes_design=axes)
 
 
 def run_translational(name: str, noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5,
@@ -561,6 +649,12 @@ def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, imag
     if mechanism == "hexaglide":
         return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
                              pose_design=pose_design, record=record)
+    if mechanism == "hexaglide-revolute":
+        return run_revolute_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
+                                      pose_design=pose_design, record=record)
+    if mechanism == "delta-universal":
+        return run_universal_delta(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
+                                   pose_design=pose_design, record=record)
     if mechanism in ("delta", "orthoglide"):
         return run_translational(mechanism, noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
                                  pose_design=pose_design, record=record)

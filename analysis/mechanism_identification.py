@@ -57,12 +57,12 @@ def identify_i4(observations: list[LocationObservations], a_priori: I4Parameters
 
 def identify_spatial(observations: list[LocationObservations], prior_B: Mechanism, prior_EB: np.ndarray,
                      planar: bool = False) -> SpatialIdentification:
-    """Table I: step 1 per leg (eq. 4-6; eq. 5 for the revolute joints of a planar mechanism), step 2 (F1, eq. 8;
+    """Table I: step 1 per leg (eq. 4-6; eq. 5 for the revolute joints at A_j, every joint of a planar mechanism), step 2 (F1, eq. 8;
     eq. 10 when planar), step 3 (F2, eq. 14), step 4 (F3, eq. 16; eq. 18 when planar). prior_B, prior_EB: the
     a-priori model in the intrinsic (or planar) frames."""
     locations, residuals = [], []
     for o in observations:
-        per_leg = [lc.step1_leg(list(positions), revolute=planar) for positions in o.locked]
+        per_leg = [lc.step1_leg(list(positions), revolute=planar or bool(prior_B.revolute[j])) for j, positions in zip(o.legs, o.locked)]
         residuals += [p.residuals for p in per_leg]
         locations.append(lc.LocationStep1(o.legs, np.array([p.A0_C for p in per_leg]), np.array([p.w_C for p in per_leg]),
                                           np.array([p.v_C for p in per_leg])))

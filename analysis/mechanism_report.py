@@ -93,6 +93,12 @@ def report_markdown(result: dict) -> str:
             f"- largest actuator-axis component error: {result['max_axis_component_error_mrad']:.4f} mrad",
             f"- end-effector poses from eq. (20) and (22): largest error {result['pose_error_max_mm']:.4f} mm, {result['pose_error_max_mrad']:.4f} mrad",
             f"- legs seen from each location: {result['observed_legs']}",
+            *([f"- revolute joints at A_j (legs {result['revolute_legs_A']}, eq. 5 then F1): largest axis error {result['max_A_axis_error_mrad']:.4g} mrad; "
+               f"at B_j (legs {result['revolute_legs_B']}, Section IV-D 2): {result['max_B_axis_error_mrad']:.4g} mrad"]
+              if result.get("revolute_legs_A") is not None and result.get("max_B_axis_error_mrad") is not None else []),
+            *([f"- universal joints at A_j and B_j (legs {result['universal_legs']}, Section IV-D 3): largest axis error "
+               f"{result['max_universal_A_axis_error_mrad']:.4g} mrad at A_j, {result['max_universal_B_axis_error_mrad']:.4g} mrad at B_j"]
+              if "universal_legs" in result else []),
             "",
             "## Parameters in the intrinsic frames {B} (from A_1^0, A_2^0, A_3^0) and {E} (from B_1, B_2, B_3)",
             "",

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 
 HELP = "calibrate a mechanism with linear actuators at the base from images of its legs (2005 paper, Table I)"
-DEFAULT_LOCATIONS = {"i4": 1, "hexaglide": 2, "planar": 1, "delta": 1, "orthoglide": 1}
+DEFAULT_LOCATIONS = {"i4": 1, "hexaglide": 2, "hexaglide-revolute": 1, "planar": 1, "delta": 1, "delta-universal": 1, "orthoglide": 1}
 DESCRIPTION = (
     "Simulates the four-step calibration of Renaud et al. 2005 (Table I): the camera, at N unknown "
     "locations, sees only the legs; step 1 finds the joint centres and actuator axes in the camera "
@@ -15,7 +15,9 @@ DESCRIPTION = (
     "'planar': a four-leg planar mechanism (our own design) with revolute joints about the plane normal, calibrated in "
     "the planar frames of Section III-D (eq. 10 and 18); eq. (5) gives the normal at A_j (step 1) and at B_j (IV-D 2). "
     "'delta' (the Delta with linear actuators of Fig. 2) and 'orthoglide' (Orthoglide-like): three parallelogram legs, "
-    "a translating platform, our own dimensions (docs/calibrate_mechanism.md). "
+    "a translating platform, our own dimensions (docs/calibrate_mechanism.md). 'hexaglide-revolute': the Hexaglide-like "
+    "mechanism with a revolute joint at A_1 (eq. 5) and one at B_4 (Section IV-D 2), axes identified end to end. "
+    "'delta-universal': a 3-PUU Delta-like mechanism whose universal-joint axes turn the end-effector (Section IV-D 3). "
     "--record FILE.mcap|DIR also writes the simulated views as a recording; --input BAG|DIR calibrates a recorded "
     "one (per image: camera location, step, encoders, bar edge points; docs/recordings.md) from the mechanism's "
     "a-priori model."
@@ -24,12 +26,12 @@ DEFAULT_NOISE_DEG = 0.0007  # gives joint centres at about 1 mm (eq. 4 residuals
 
 
 def add_arguments(p):
-    p.add_argument("--mechanism", default="i4", metavar="NAME", help="i4 (Section V), hexaglide, planar, delta or orthoglide (default: i4)")
+    p.add_argument("--mechanism", default="i4", metavar="NAME", help="i4 (Section V), hexaglide, hexaglide-revolute, planar, delta, delta-universal or orthoglide (default: i4)")
     p.add_argument("--noise-deg", type=float, default=None, metavar="X",
                    help=f"edge-noise amplitude in degrees, Section VI-A model of the 2006 paper (default {DEFAULT_NOISE_DEG}: joint centres at ~1 mm; 0 with --camera rendered, added on top otherwise)")
     p.add_argument("--camera-locations", type=int, default=None, metavar="N", help="number of camera locations N_C (default: 2 for hexaglide, else 1)")
     p.add_argument("--legs", default=None, metavar="PLAN",
-                   help="hexaglide, planar, delta, orthoglide: legs seen from each location, 1-based, locations separated by ';' (e.g. '1,2,3,4,5;2,3,4,5,6')")
+                   help="all but i4: legs seen from each location, 1-based, locations separated by ';' (e.g. '1,2,3,4,5;2,3,4,5,6')")
     p.add_argument("--images-per-actuator", type=int, default=5, metavar="N_I", help="leg orientations per locked actuator in step 1 (default 5)")
     p.add_argument("--pose-set", type=int, default=20, metavar="K", help="poses of the set used by steps 2-4 (default 20)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: [noise] seed of the configuration)")
