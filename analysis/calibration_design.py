@@ -155,15 +155,22 @@ def largest_angle_design(problem: CalibrationProblem, count: int) -> list[int]:
     return chosen
 
 
+def check_design_request(criterion: str, count: int, n_candidates: int, criteria, minimum: int, option: str, minimum_rule: str,
+                         candidates: str) -> None:
+    """One-line errors for a design: an unknown criterion (ConfigError), `count` below `minimum` (the identifiability
+    rule `minimum_rule`) or above the number of candidates (CalibrationError). `option` names the count's option."""
+    if criterion not in criteria:
+        raise ConfigError(f"unknown design criterion '{criterion}' (choose from {', '.join(criteria)})")
+    if count < minimum:
+        raise CalibrationError(f"{option} {count} is below the identifiability minimum of {minimum_rule}")
+    if count > n_candidates:
+        raise CalibrationError(f"{option} {count} is more than the {n_candidates} {candidates}")
+
+
 def check_design_inputs(criterion: str, count: int, n_candidates: int) -> None:
     """One-line errors for an unknown criterion, too many or too few configurations."""
-    if criterion not in CRITERIA:
-        raise ConfigError(f"unknown design criterion '{criterion}' (choose from {', '.join(CRITERIA)})")
-    if count < MIN_CONFIGURATIONS:
-        raise CalibrationError(f"--configurations {count} is below the identifiability minimum of eq. (39): "
-                               f"each leg needs {MIN_CONFIGURATIONS} configurations with distinct directions")
-    if count > n_candidates:
-        raise CalibrationError(f"--configurations {count} is more than the {n_candidates} candidate configurations")
+    check_design_request(criterion, count, n_candidates, CRITERIA, MIN_CONFIGURATIONS, "--configurations",
+                         f"eq. (39): each leg needs {MIN_CONFIGURATIONS} configurations with distinct directions", "candidate configurations")
 
 
 def choose_configurations(problem: CalibrationProblem, criterion: str, count: int, seed: int = 0,

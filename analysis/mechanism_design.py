@@ -18,8 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from legvision.analysis.calibration_design import optimal_design
-from legvision.models.errors import CalibrationError
+from legvision.analysis.calibration_design import check_design_request, optimal_design
 from legvision.models.lines import cylinder_edges, plucker_from_point_direction
 from legvision.models.so3 import unit
 
@@ -38,13 +37,9 @@ class PoseDesign:
 
 def check_pose_design(criterion: str, poses: int, candidates: int) -> PoseDesign:
     """One-line errors for an unknown criterion, fewer poses than eq. (4) needs, more poses than candidates."""
-    if criterion not in POSE_CRITERIA:
-        raise CalibrationError(f"unknown design criterion '{criterion}' (choose from {', '.join(POSE_CRITERIA)})")
-    if poses < MIN_POSES:
-        raise CalibrationError(f"--poses {poses} is below the identifiability minimum of eq. (4): each locked actuator "
-                               f"needs N_I >= {MIN_POSES} leg orientations")
-    if poses > candidates:
-        raise CalibrationError(f"--poses {poses} is more than the {candidates} candidate poses per locked actuator (--candidates)")
+    check_design_request(criterion, poses, candidates, POSE_CRITERIA, MIN_POSES, "--poses",
+                         f"eq. (4): each locked actuator needs N_I >= {MIN_POSES} leg orientations",
+                         "candidate poses per locked actuator (--candidates)")
     return PoseDesign(criterion, candidates)
 
 

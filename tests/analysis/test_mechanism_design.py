@@ -5,7 +5,7 @@ import pytest
 from legvision.analysis import leg_calibration as lc
 from legvision.analysis.mechanism_design import PoseDesign, check_pose_design, choose_poses, pose_information, predicted_centre_rms
 from legvision.analysis.mechanism_experiment import I4Plate, Simulation, candidate_poses, i4_cameras, run
-from legvision.models.errors import CalibrationError
+from legvision.models.errors import LegvisionError
 from legvision.models.mechanism_i4 import TABLE_II_IDENTIFIED, i4_mechanism
 from legvision.models.mechanism_measurement import bar_axis_from_edges, measure_bar_edges, orient_edges
 
@@ -81,5 +81,5 @@ def test_designed_poses_keep_the_noise_free_recovery(mechanism):
     ("d-optimal", 41, 40, "more than the 40 candidate poses"),
 ])
 def test_bad_designs_are_refused_naming_the_cause(criterion, poses, candidates, message):
-    with pytest.raises(CalibrationError, match=message.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(LegvisionError, match=message.replace("(", r"\(").replace(")", r"\)")):
         check_pose_design(criterion, poses, candidates)
