@@ -7,10 +7,10 @@ resolution and passed through the lens (models.lens.Lens.distort_image, OpenCV's
 recordings of issue 18 are made. The bars are anchored visuals re-registered at every image: the
 mechanism is posed kinematically, nothing is simulated.
 
-Tessellation (measured): VTK's own Cylinder is a prism coarse enough that, seen in perspective, its
-silhouette jumps from one facet edge to the next along a bar of 4 px image radius: tracked edges were
-0.3-0.4 px off, tilted, with a 0.8 px step in the middle (0.12 deg). The bars are therefore a
-FACETS-sided mesh with smooth normals (silhouette within r (1 - cos(pi / FACETS)) = 4e-5 r of the cylinder).
+Tessellation: the bars are a FACETS-sided mesh with smooth normals (silhouette within r (1 - cos(pi / FACETS)) of the
+cylinder). Measured: neither this mesh (96 or 360 sides) nor Drake's own Cylinder removes the occasional kink of VTK's
+silhouette (a 0.3-0.4 px offset with a step along one bar, 0.1 deg on that edge); 4x supersampling halves it
+(docs/calibrate_mechanism.md).
 """
 from __future__ import annotations
 
