@@ -186,11 +186,14 @@ def _directions(edges, up_C):
     return u * np.where(_dot(u, up_C) < 0, -1.0, 1.0)[..., None], norm > MIN_EDGE_CROSS
 
 
-def _measured_directions(g, real, nominal, distortion, u_R, p_RA, p_RB, up_C):
-    """Noise-free eq. (17) through the real camera as the controller reads it: u (..., 6, 3), valid (..., 6)."""
-    exact, _ = _camera_edges(np.broadcast_to(p_RA, u_R.shape), u_R, g.leg_radius)
+def measured_directions(g, real, nominal, distortion, u_R, p_RA, p_RB, up_C):
+    """Noise-free eq. (17) through the real camera as the controller reads it (perceived_edges), for legs of
+    directions u_R and ends p_RA, p_RB (..., 6, 3) in the real camera's frame: u (..., 6, 3), and valid (..., 6)
+    where the leg is seen and its edges are not parallel."""
+    exact, h = _camera_edges(np.broadcast_to(p_RA, u_R.shape), u_R, g.leg_radius)
     edges = perceived_edges(exact, np.broadcast_to(p_RA, p_RB.shape), p_RB, real, nominal, distortion)
-    return _directions(edges, up_C)
+    u, valid = _directions(edges, up_C)
+    return u, valid & _visible(real, p_RA, p_RB, h, g.leg_radius)
 
 
 def _servo(u, u_d, q, A_hat, servoed, gain, skew_u_d=None):
@@ -286,7 +289,7 @@ def simulate_batched_loop(cfg, seeds, p_CA_estimates=None, goals=None, duration:
     up_C = X_CW.rotate(np.array([0.0, 0.0, 1.0]))
     u_d = X_CW.rotate(u_W_goal)
     if pert.taught_goal:
-        taught, seen = _measured_directions(g, real, cam, pert.distortion, X_RW.rotate(u_W_goal), p_RA,
+        taught, seen = measured_directions(g, real, cam, pert.distortion, X_RW.rotate(u_W_goal), p_RA,
                                             X_RW.apply(p_WB_goal), up_C)
         u_d = np.where(seen[..., None], taught, u_d)
     selected = np.zeros(6, bool)

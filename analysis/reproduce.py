@@ -4,7 +4,8 @@ B: noise-free control validation (Fig. 7, 8, 9). C: calibration validation (64 e
 configurations, 100 repetitions, 0.05 deg; eq. 39 and the refined bundle adjustment, with their
 CRLBs). D: realistic simulation: calibrate (eq. 39), then servo with the calibrated ^cA_i at 0.01,
 0.05 and 0.1 deg; the largest component error of the calibration and the median and maximum
-platform position error over the convergence tail. Fig. 10: E^T E against time at 0, 0.01, 0.05,
+platform position and orientation error over the convergence tail, for repetition 0 of the calibration
+(the Drake loop) and as the median over all the repetitions (the batched kinematic loop, as `legvision study`). Fig. 10: E^T E against time at 0, 0.01, 0.05,
 0.1 deg. Writes report.md, reproduce.json and the PNG figures into the output folder.
 """
 from __future__ import annotations
@@ -16,8 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from legvision.analysis.batched_loop import simulate_batched_loop
 from legvision.analysis.calibration import extremal_configurations
-from legvision.analysis.campaign import run_campaign
+from legvision.analysis.campaign import repetition_seed, run_campaign
+from legvision.analysis.studies import tail_pose_errors, tail_summary
 from legvision.diagrams.closed_loop import build_closed_loop, simulate_closed_loop
 from legvision.diagrams.figures import error_history_figure, joint_velocity_figure, leg_error_figure, trajectory_figure
 from legvision.models.io import new_figure, save_figure_atomic, write_json_atomic, write_text_atomic
@@ -54,11 +57,24 @@ def _log(msg: str, progress: bool):
 
 
 def tail_position_errors(result, fraction: float = TAIL_FRACTION) -> dict:
-    """Median and maximum ||p_WE(t) - p_goal|| (mm) over the last `fraction` of the run."""
+    """Median and maximum ||p_WE(t) - p_goal|| (mm) and angle of R_goal^T R_WE(t) (deg) over the last `fraction`
+    of the run."""
     keep = result.times >= result.times[-1] * (1.0 - fraction)
-    err = np.array([np.linalg.norm(X.p - result.goal.p) for X, k in zip(result.platform_poses, keep) if k])
+    poses = [X for X, k in zip(result.platform_poses, keep) if k]
+    err = np.array([np.linalg.norm(X.p - result.goal.p) for X in poses])
+    cos = np.array([(np.trace(result.goal.R.T @ X.R) - 1.0) / 2.0 for X in poses])
+    ang = np.rad2deg(np.arccos(np.clip(cos, -1.0, 1.0)))
     return {"tail_start_s": float(result.times[keep][0]), "tail_median_mm": 1e3 * float(np.median(err)),
-            "tail_max_mm": 1e3 * float(np.max(err))}
+            "tail_max_mm": 1e3 * float(np.max(err)), "tail_median_deg": float(np.median(ang)),
+            "tail_max_deg": float(np.max(ang))}
+
+
+def tails_over_repetitions(run_cfg, p_CA_reps, seed: int) -> dict:
+    """VI-D as the median over the calibration repetitions: one servo run per repetition's ^cA_i on the batched
+    kinematic loop (analysis.studies' statistics), the servo noise drawn apart from the calibrations'."""
+    seeds = [repetition_seed(seed + 1, r) for r in range(len(p_CA_reps))]
+    result = simulate_batched_loop(run_cfg, seeds, p_CA_estimates=np.asarray(p_CA_reps))
+    return dict(tail_summary(tail_pose_errors(run_cfg, result, TAIL_FRACTION)), reps=len(p_CA_reps))
 
 
 def _figure():
@@ -119,6 +135,7 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
             res = run_campaign(problem, method, noise, reps, seed, out_dir=out / "campaigns" / f"{method}_{noise:g}deg",
                                workers=settings.workers, progress=progress, config_raw=cfg.as_dict())
             campaigns[(method, noise)] = dict(res.summary, first_p_CA=res.repetitions[0]["p_CA"],
+                                              all_p_CA=[r["p_CA"] for r in res.repetitions],
                                               first_max_component_error_mm=1e3 * res.repetitions[0]["max_component_error_m"],
                                               per_point_median_mm=(1e3 * np.median([r["point_error_m"] for r in res.repetitions],
                                                                                     axis=0)).tolist())
@@ -136,6 +153,11 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
             if label == "linear":
                 fig10_runs[noise] = run
         row["linear"]["calibration_max_component_error_mm"] = campaigns[("linear", noise)]["first_max_component_error_mm"]
+        _log(f"D: servo at {noise:g} deg with each of the {settings.linear_reps} linear calibrations (batched loop)", progress)
+        row["linear_over_repetitions"] = dict(
+            tails_over_repetitions(run_cfg.with_overrides([("noise", "amplitude_deg", noise)]),
+                                   campaigns[("linear", noise)]["all_p_CA"], seed),
+            calibration_max_component_error_mm_median=campaigns[("linear", noise)]["median_max_component_error_mm"])
         row["refined"]["calibration_max_component_error_mm"] = campaigns[("refined", noise)]["first_max_component_error_mm"]
         d[noise] = row
     fig10(fig10_runs, out / "fig10_robustness_to_noise.png")
@@ -145,7 +167,8 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
                      "seed": seed, "tail_fraction": TAIL_FRACTION, "config": cfg.source},
         "paper": {k: ({str(n): v for n, v in val.items()} if isinstance(val, dict) else val) for k, val in PAPER.items()},
         "B": b,
-        "C": {f"{m}_{n:g}deg": {k: v for k, v in s.items() if k != "first_p_CA"} for (m, n), s in campaigns.items()},
+        "C": {f"{m}_{n:g}deg": {k: v for k, v in s.items() if k not in ("first_p_CA", "all_p_CA")}
+              for (m, n), s in campaigns.items()},
         "configurations_used": problem.n,
         "leg_observations_used": [int(k) for k in problem.leg_observations],
         "configurations_skipped": [list(s) for s in problem.skipped],
@@ -156,6 +179,24 @@ def reproduce(cfg, out_dir, settings: ReproduceSettings = ReproduceSettings(), p
     write_text_atomic(out / "report.md", report_markdown(cfg, data, campaigns, d))
     _log(f"done in {data['wall_time_s']:.0f} s: {out / 'report.md'}", progress)
     return data
+
+
+# What the studies found (docs/studies.md, `legvision study tails|geometry`, seed 0), quoted by the report.
+STUDY_FINDINGS = (
+    "Which study cells match the paper (docs/studies.md, seed 0, 50 calibrations per cell): the VI-D tails at 0.05 and "
+    "0.1 deg are bracketed by lambda T = 0.1-0.2 (0.56 / 1.42 and 0.79 / 2.08 mm against 0.6 / 1.9 mm; 1.10 / 2.71 and "
+    "1.37 / 3.46 mm against 1.1 / 3 mm), and no lambda T gives both figures at 0.01 deg (0.11 / 0.28 mm at lambda T = "
+    "0.1 against 0.1 / 0.6 mm). The calibration errors 0.5, 1.4 and 10 mm are each matched by some camera distance and "
+    "leg radius (1 m and 20 mm legs: 0.52 mm at 0.01 deg; 0.9 m and 30 mm: 1.38 mm at 0.05 deg; 1.5 m and 20 mm: "
+    "11.2 mm at 0.1 deg) but not all three by one setting: ours grow about linearly with the noise there, the paper's "
+    "7x from 0.05 to 0.1 deg."
+)
+
+
+def study_sentence(cfg) -> str:
+    """The sentence naming the study cells that match the paper, with this run's lambda T for comparison."""
+    lt = cfg.controller.gain / cfg.camera_settings.rate_hz
+    return f"This run's lambda T = gain x camera period = {lt:g}. " + STUDY_FINDINGS
 
 
 def _f(x, digits=2):
@@ -233,8 +274,8 @@ def report_markdown(cfg, data, campaigns, d) -> str:
         f"Calibration = repetition 0 of the campaign at that noise; servo noise of the same amplitude; tail = last "
         f"{int(100 * TAIL_FRACTION)} % of the run; error = distance of the platform centre to the goal.",
         "",
-        "| noise (deg) | calib. largest component error (mm): paper / ours linear / ours refined | tail median (mm): paper / linear / refined / true cA_i | tail max (mm): paper / linear / refined / true cA_i |",
-        "| --- | --- | --- | --- |",
+        "| noise (deg) | calib. largest component error (mm): paper / ours linear / ours refined | tail median (mm): paper / linear / refined / true cA_i | tail max (mm): paper / linear / refined / true cA_i | tail median / max (deg): linear / refined / true cA_i |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for noise in NOISE_LEVELS_DEG:
         row = d[noise]
@@ -243,7 +284,31 @@ def report_markdown(cfg, data, campaigns, d) -> str:
             f"| {noise:g} | {PAPER['D_calibration_max_component_error_mm'][noise]:g} / {_f(lin['calibration_max_component_error_mm'])} / "
             f"{_f(ref['calibration_max_component_error_mm'])} | {PAPER['D_tail_median_mm'][noise]:g} / {_f(lin['tail_median_mm'])} / "
             f"{_f(ref['tail_median_mm'])} / {_f(true['tail_median_mm'])} | {PAPER['D_tail_max_mm'][noise]:g} / "
-            f"{_f(lin['tail_max_mm'])} / {_f(ref['tail_max_mm'])} / {_f(true['tail_max_mm'])} |")
+            f"{_f(lin['tail_max_mm'])} / {_f(ref['tail_max_mm'])} / {_f(true['tail_max_mm'])} | "
+            f"{_f(lin['tail_median_deg'], 4)} / {_f(lin['tail_max_deg'], 4)}, {_f(ref['tail_median_deg'], 4)} / "
+            f"{_f(ref['tail_max_deg'], 4)}, {_f(true['tail_median_deg'], 4)} / {_f(true['tail_max_deg'], 4)} |")
+    reps = d[NOISE_LEVELS_DEG[0]]["linear_over_repetitions"]["reps"]
+    lines += [
+        "",
+        f"The same with the linear calibration, as the median over its {reps} repetitions (one servo run per repetition's "
+        "cA_i on the batched kinematic loop, docs/studies.md; each figure the median over the runs of each run's tail "
+        "median, resp. maximum) beside repetition 0 (the Drake loop, above):",
+        "",
+        "| noise (deg) | calib. largest component error (mm): paper / repetition 0 / median over repetitions | "
+        "tail median (mm): paper / repetition 0 / median over repetitions | tail max (mm): paper / repetition 0 / "
+        "median over repetitions | tail median / max (deg): repetition 0 / median over repetitions |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for noise in NOISE_LEVELS_DEG:
+        lin, over = d[noise]["linear"], d[noise]["linear_over_repetitions"]
+        lines.append(
+            f"| {noise:g} | {PAPER['D_calibration_max_component_error_mm'][noise]:g} / "
+            f"{_f(lin['calibration_max_component_error_mm'])} / {_f(over['calibration_max_component_error_mm_median'])} | "
+            f"{PAPER['D_tail_median_mm'][noise]:g} / {_f(lin['tail_median_mm'])} / {_f(over['tail_median_position_mm'])} | "
+            f"{PAPER['D_tail_max_mm'][noise]:g} / {_f(lin['tail_max_mm'])} / {_f(over['tail_max_position_mm'])} | "
+            f"{_f(lin['tail_median_deg'], 4)} / {_f(lin['tail_max_deg'], 4)}, {_f(over['tail_median_orientation_deg'], 4)} / "
+            f"{_f(over['tail_max_orientation_deg'], 4)} |")
+    lines += ["", study_sentence(cfg)]
     lines += [
         "",
         "Reading the table: the servo regulates the leg directions measured in the image, so an error on the cA_i only "

@@ -34,6 +34,7 @@ FULL = {
     "error-sources": {"reps": 30, "duration": None, "points": None},
 }
 GEOMETRY_GAIN_TIMES_PERIOD = 0.1  # the tails study's lambda T nearest the paper's tails (docs/studies.md)
+ERROR_SOURCES_NOISE_DEG = 0.05  # the paper's middle noise level (Section VI-C, VI-D)
 
 
 def add_arguments(p):
@@ -168,7 +169,32 @@ def _friction(args, cfg, seed, out):
     return result, fs.markdown(result), fs.figure(result["rows"], result["settled_position_mm"])
 
 
-STUDIES = {"tails": _tails, "geometry": _geometry, "pixel-claim": _pixel_claim, "friction": _friction}
+def _error_sources(args, cfg, seed, out):
+    from legvision.analysis import study_error_sources as es
+    from legvision.analysis.studies import check_tails_grid
+    from legvision.analysis.study_runner import StudyCell, run_cells
+
+    grid = _grid(args, "error-sources")
+    sources = list(es.SOURCES) if args.sources is None else [s.strip() for s in args.sources.split(",") if s.strip()]
+    noise = _one(args.noise_deg, "--noise-deg", ERROR_SOURCES_NOISE_DEG)
+    lt = _one(args.gains_times_period, "--gains-times-period", GEOMETRY_GAIN_TIMES_PERIOD)
+    reps = grid["reps"] if args.reps is None else args.reps
+    es.check_sources(sources, noise, reps)
+    check_tails_grid([lt], [noise], reps)
+    cfg = _with_duration(cfg, grid)
+    sweep = 1 if grid["points"] is None else 2
+    cells = [es.ErrorSourceCell(s, m) for s in sources for m in es.SOURCES[s][sweep]]
+    rows = run_cells("error-sources", [StudyCell(c.key, f"{c.source} {c.magnitude:g} {es.SOURCES[c.source][0]}",
+                                                es.error_source_cell, (cfg, c, noise, lt, reps, seed)) for c in cells],
+                     out / "cells", _settings(cfg, reps=reps, seed=seed, gain_times_period=lt, noise_deg=noise),
+                     not args.quiet, args.dask_scheduler, args.dask_timeout)
+    result = {"study": "error-sources", "noise_deg": noise, "gain_times_period": lt, "reps": reps, "seed": seed,
+              "duration_s": cfg.scenario.duration, "encoder_offset_signs": es.encoder_signs(seed).tolist(), "rows": rows}
+    return result, error_sources_markdown(result), es.error_sources_figure(rows)
+
+
+STUDIES = {"tails": _tails, "geometry": _geometry, "error-sources": _error_sources, "pixel-claim": _pixel_claim,
+           "friction": _friction}
 
 
 def run(args) -> int:
@@ -248,4 +274,32 @@ def geometry_markdown(result: dict) -> str:
                      + (", ".join(f"({d:g}, {r:g})" for d, r in near) if near else "none"))
     both = result["paper"]["matching_all_three"]
     lines.append("- all three noise levels: " + (", ".join(f"({d:g}, {r:g})" for d, r in both) if both else "none"))
+    return "\n".join(lines) + "\n"
+
+
+def error_sources_markdown(result: dict) -> str:
+    lines = [f"# Final pose error and stability margins against the error sources ({result['reps']} calibrations per "
+             f"point at {result['noise_deg']:g} deg, lambda T = {result['gain_times_period']:g}, "
+             f"{result['duration_s']:g} s runs)", "",
+             "Simulated: the batched loop (noise-free, then noisy: tail median / max over the last 30 %, median over "
+             "repetitions); taught goal: the desired directions measured through the real camera. Predicted: the "
+             "servo's equilibrium N_hat E = 0 (eq. 31) and the smallest positivity margins of eq. (34), (35), (36) from "
+             "the start to the goal (> 0: the sufficient condition holds).", "",
+             "| source | magnitude | calibration error (mm): median / noise-free | final error noise-free: loop / "
+             "predicted (mm) | orientation (deg): loop / predicted | settled | taught goal: loop / predicted (mm) | "
+             "noisy tail median / max (mm) | margin (34) / (35) / (36) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in result["rows"]:
+        head = f"| {r['source']} | {r['magnitude']:g} {r['unit']} |"
+        if "error" in r:
+            lines.append(f"{head} not run: {r['error']} | - | - | - | - | - | - |")
+            continue
+        nf, taught, pr = r["noise_free"], r["noise_free_taught_goal"], r["predicted"]
+        margins = " / ".join(_f(pr[f"margin_{k}"], 3) for k in ("34", "35", "36"))
+        lines.append(f"{head} {_f(r['calibration_max_component_error_mm_median'], 2)} / {_f(r['calibration_bias_mm'], 2)} | "
+                     f"{_f(nf['final_position_error_mm'], 4)} / {_f(pr['predicted_final_position_error_mm'], 4)} | "
+                     f"{_f(nf['final_orientation_error_deg'], 4)} / {_f(pr['predicted_final_orientation_error_deg'], 4)} | "
+                     f"{'yes' if nf['settled'] else 'no'} | {_f(taught['final_position_error_mm'], 4)} / "
+                     f"{_f(r['predicted_taught_goal_final_position_error_mm'], 4)} | {_f(r['tail_median_position_mm'])} / "
+                     f"{_f(r['tail_max_position_mm'])} | {margins} |")
     return "\n".join(lines) + "\n"

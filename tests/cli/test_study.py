@@ -79,6 +79,9 @@ def test_pixel_claim_scales_with_the_amplitude():
     (["tails", "--noise-deg", "-0.1"], "noise levels must be non-negative"),
     (["tails", "--reps", "0"], "--reps must be at least 1"),
     (["geometry", "--radii", ""], "the sweep is empty"),
+    (["error-sources", "--sources", ""], "the sweep is empty"),
+    (["error-sources", "--sources", "wind"], "unknown error source"),
+    (["error-sources", "--noise-deg", "0.01,0.05"], "takes one value"),
     (["geometry", "--distances", "-1"], "camera distances must be positive"),
     (["geometry", "--gains-times-period", "0.1,0.2"], "takes one value"),
     (["tails", "--dask-scheduler", "tcp://127.0.0.1:1", "--dask-timeout", "0.5"], "Dask scheduler"),
@@ -132,3 +135,13 @@ def test_study_cells_on_a_dask_cluster_equal_the_in_process_cells(tmp_path):
     drop = lambda row: {k: v for k, v in row.items() if k != "loop_wall_time_s"}  # noqa: E731
     assert [drop(r) for r in remote] == [drop(r) for r in local]
     assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == sorted(f"{c.key}.json" for c in cells)
+
+
+def test_error_sources_on_a_tiny_grid(tmp_path, capsys):
+    argv = ["study", "error-sources", "--quick", "--sources", "camera-translation", "--reps", "2",
+            "--set", "scenario.duration=3", "--json", "--quiet", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert [r["magnitude"] for r in result["rows"]] == [0.0, 5.0, 20.0, 50.0]
+    assert all(r["predicted"]["margin_34"] > 0.99 for r in result["rows"])
+    assert {"error-sources.json", "error-sources.md", "error-sources.png", "cells"} <= {p.name for p in tmp_path.iterdir()}
