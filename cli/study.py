@@ -39,7 +39,7 @@ ERROR_SOURCES_NOISE_DEG = 0.05  # the paper's middle noise level (Section VI-C, 
 
 def add_arguments(p):
     p.add_argument("name", metavar="NAME", help=f"the study: {', '.join(STUDIES)}")
-    p.add_argument("--quick", action="store_true", help="a small grid (< 1 min each)")
+    p.add_argument("--quick", action="store_true", help="a small grid (under 30 s of CPU each: 7 s tails, 15 s geometry, 24 s error-sources)")
     p.add_argument("--gains-times-period", metavar="LIST", help="tails: lambda T values, comma-separated; geometry, "
                    f"error-sources: one value (default {GEOMETRY_GAIN_TIMES_PERIOD:g})")
     p.add_argument("--noise-deg", metavar="LIST", help="edge noise levels in degrees, comma-separated "
