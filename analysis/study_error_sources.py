@@ -25,7 +25,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from legvision.analysis.batched_loop import LoopPerturbation, measured_directions, perceived_edges, simulate_batched_loop
+from legvision.analysis.batched_loop import (
+    LoopPerturbation,
+    measured_directions,
+    perceived_edges,
+    simulate_batched_loop,
+)
 from legvision.analysis.calibration import estimate_linear_batch, extremal_configurations, kinematic_edges
 from legvision.analysis.campaign import repetition_rng, repetition_seed
 from legvision.analysis.stability import LegState, condition_margins, stacked_N_T

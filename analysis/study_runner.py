@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 from legvision.analysis.campaign import _connect_dask
 from legvision.models.errors import BackendLostError

@@ -111,8 +111,9 @@ def test_no_perturbation_is_the_unperturbed_loop_and_a_zero_offset_changes_nothi
 def test_perceived_edges_through_other_intrinsics_and_a_distorted_lens(rng, cfg):
     """Other intrinsics: h_hat ~ K_nominal^T K_real^-T h (the image line read through the wrong K). A distorted lens:
     the line through the distorted edge points is OpenCV's total-least-squares fitLine of those points."""
-    import cv2
     from dataclasses import replace
+
+    import cv2
 
     from legvision.models.lens import Lens
 

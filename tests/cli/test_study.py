@@ -132,7 +132,7 @@ def test_study_cells_on_a_dask_cluster_equal_the_in_process_cells(tmp_path):
     local = run_cells("tails", cells, tmp_path / "local", {"s": 1}, progress=False)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None) as cluster:
         remote = run_cells("tails", cells, tmp_path / "dask", {"s": 1}, progress=False, dask_scheduler=cluster.scheduler_address)
-    drop = lambda row: {k: v for k, v in row.items() if k != "loop_wall_time_s"}  # noqa: E731
+    drop = lambda row: {k: v for k, v in row.items() if k != "loop_wall_time_s"}
     assert [drop(r) for r in remote] == [drop(r) for r in local]
     assert sorted(p.name for p in (tmp_path / "dask").iterdir()) == sorted(f"{c.key}.json" for c in cells)
 
