@@ -1,13 +1,15 @@
 """`./dev mutate`: plant small plausible bugs (mutants) in the mathematics, one at a time, and see whether the tests
-catch them. Not part of CI.
+catch them. Not part of CI; docs/testing.md.
 
 Each mutant changes one operator or constant of one module (`a + b` -> `a - b`, `<` -> `<=`, `and` -> `or`,
 `not x` -> `x`, `1` -> `2`, `True` -> `False`, `@` -> `*` is left out as it seldom type-checks, ...). The
 mutated module is written into a scratch copy of the repository, whose package is put first on the import
-path, and the module's tests are run there (tests/<layer>/test_<module>*.py, or the layer's tests when no file
-matches); a mutant is *caught* when they fail or time out. The report (mutants.json and mutants.md in --out)
-gives the share caught per folder and lists the survivors with their line, to be killed by a test or
-explained (an equivalent mutant: one that cannot change any result).
+path, and the tests that can see the module are run there (`tests_for`: the module's own test files, then every
+test file that imports it, directly or through a test helper, found by grep), with -x and a timeout per
+mutant; a mutant is *caught* when they fail or time out. A survivor that cannot change any result is an
+*equivalent* mutant: listed, with the reason, in tools/mutate_equivalent.txt, it counts as explained. The report
+(mutants.json and mutants.md in --out) gives the share caught per folder, equivalent mutants left out of the
+denominator, and lists the survivors with their line and source, to be killed by a test or explained.
 
 mutmut and cosmic-ray import the mutated code by its file path; this project installs its folders under the
 `legvision` namespace (package-dir), which they do not follow, hence this small runner.
@@ -19,6 +21,7 @@ import ast
 import json
 import os
 import random
+import re
 import shutil
 import subprocess
 import sys
@@ -31,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS = ("models", "systems", "diagrams", "analysis", "cli")
 DEFAULT_TARGETS = ("models", "systems", "analysis/calibration", "analysis/stability.py", "analysis/singularity.py",
                    "analysis/linearization.py")
+EQUIVALENT_FILE = ROOT / "tools" / "mutate_equivalent.txt"
 
 BINOP_SWAPS = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.Pow: ast.Mult,
                ast.FloorDiv: ast.Div, ast.Mod: ast.FloorDiv}
@@ -44,8 +48,10 @@ class Mutant:
     line: int
     description: str
     index: int  # which candidate site in the module
-    status: str = "pending"  # caught, survived, timeout, error (the mutated module does not import: caught)
+    status: str = "pending"  # caught, survived, timeout, equivalent (a survivor listed in EQUIVALENT_FILE)
     seconds: float = 0.0
+    source: str = ""  # the mutated line, stripped (what EQUIVALENT_FILE matches, line numbers move)
+    tests: int = 0  # how many test files were run
 
 
 class _Sites(ast.NodeVisitor):
@@ -152,20 +158,75 @@ def _replace_node(tree, old, new):
                         return
 
 
-def module_sites(path: Path) -> list[tuple[int, str]]:
-    tree = ast.parse(path.read_text())
+def module_sites(path: Path) -> list[tuple[int, str, str]]:
+    """(line, description, stripped source line) of every site."""
+    text = path.read_text()
+    lines = text.splitlines()
     visitor = _Sites()
-    visitor.visit(tree)
-    return [(getattr(node, "lineno", 0), description) for node, description in visitor.sites]
+    visitor.visit(ast.parse(text))
+    sites = []
+    for node, description in visitor.sites:
+        line = getattr(node, "lineno", 0)
+        sites.append((line, description, lines[line - 1].strip() if 0 < line <= len(lines) else ""))
+    return sites
 
 
-def tests_for(module: Path) -> list[str]:
-    """tests/<layer>/test_<stem>*.py (for a package module, also test_<package>*.py); else the layer's tests."""
-    rel = module.relative_to(ROOT)
+def _dotted(module: Path, root: Path) -> str:
+    return "legvision." + ".".join(module.relative_to(root).with_suffix("").parts)
+
+
+def _imports(text: str, dotted: str) -> bool:
+    """Whether source `text` imports `dotted` (legvision.a.b): `legvision.a.b` anywhere, or `from legvision.a import (.., b`."""
+    if re.search(re.escape(dotted) + r"(?![\w])", text):
+        return True
+    parent, _, name = dotted.rpartition(".")
+    pattern = r"from\s+" + re.escape(parent) + r"\s+import\s+(\([^)]*|[^\n]*)\b" + re.escape(name) + r"\b"
+    return re.search(pattern, text) is not None
+
+
+def _importers(texts: dict[Path, str], names: list[str], root: Path) -> list[Path]:
+    """The test files (tests/<layer>/test_*.py) whose source imports one of `names`, directly or through a test helper."""
+    helpers = [p for p, text in texts.items() if not p.name.startswith("test_") and p.name != "__init__.py"
+               and any(_imports(text, n) for n in names)]
+    names = names + [".".join(h.relative_to(root).with_suffix("").parts) for h in helpers]
+    return [p for p, text in texts.items() if p.name.startswith("test_") and any(_imports(text, n) for n in names)]
+
+
+def tests_for(module: Path, root: Path = ROOT) -> list[str]:
+    """The test files that can see `module`, the quickest to fail first: tests/<layer>/test_<stem>*.py (for a package
+    module also test_<package>*.py), then every test file importing the module (or its package, which re-exports it),
+    directly or through a test helper, lower layers first. A module no test imports (a LeafSystem only diagrams
+    build) gets the tests of the library modules importing it. tests/test_*.py (layers, packaging, examples) check the
+    repository's structure, not the mathematics, and are left out."""
+    rel = module.relative_to(root)
     layer = rel.parts[0]
     stems = {module.stem} | ({rel.parts[-2]} if len(rel.parts) > 2 else set())
-    found = sorted({str(p.relative_to(ROOT)) for s in stems for p in (ROOT / "tests" / layer).glob(f"test_{s}*.py")})
+    own = sorted({str(p.relative_to(root)) for s in stems for p in (root / "tests" / layer).glob(f"test_{s}*.py")})
+    names = [_dotted(module, root)] + ([_dotted(module.parent, root)] if len(rel.parts) > 2 else [])
+    texts = {p: p.read_text() for p in (root / "tests").glob("*/*.py")}
+    importers = _importers(texts, names, root)
+    if not own and not importers:
+        users = [p for folder in LAYERS for p in (root / folder).rglob("*.py")
+                 if p != module and p.name != "__init__.py" and any(_imports(p.read_text(), n) for n in names)]
+        importers = _importers(texts, [_dotted(u, root) for u in users], root)
+    order = {name: k for k, name in enumerate(LAYERS)}
+    importers.sort(key=lambda p: (order[p.relative_to(root).parts[1]], str(p)))
+    found = own + [str(p.relative_to(root)) for p in importers if str(p.relative_to(root)) not in own]
     return found or [f"tests/{layer}"]
+
+
+def load_equivalent(path: Path = EQUIVALENT_FILE) -> dict[tuple[str, str, str], str]:
+    """(module, stripped source line, description) -> reason, from lines `module | source | description | reason`."""
+    entries = {}
+    if path.is_file():
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            if not line.strip() or line.lstrip().startswith("#"):
+                continue
+            parts = [part.strip() for part in line.split(" | ")]
+            if len(parts) != 4 or not parts[3]:
+                raise SystemExit(f"mutate: error: {path.name}:{number}: expected 'module | source | description | reason'")
+            entries[tuple(parts[:3])] = parts[3]
+    return entries
 
 
 def _scratch_copy(destination: Path) -> None:
@@ -184,17 +245,21 @@ def _scratch_copy(destination: Path) -> None:
         (package / layer).symlink_to(destination / layer, target_is_directory=True)
 
 
-def _run_tests(scratch: Path, tests: list[str], timeout: float, report_failure: bool = False) -> tuple[str, float]:
+def _run_tests(scratch: Path, tests: list[str], timeout: float) -> tuple[str, float, list[str], str]:
+    """(survived | caught | timeout, seconds, the failed test ids, the output's tail)."""
     env = {**os.environ, "PYTHONPATH": str(scratch / "_import_path"), "MPLBACKEND": "Agg"}
     start = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests], cwd=scratch,
-                              env=env, capture_output=True, text=True, timeout=timeout)
+        proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-rfE", "-p", "no:cacheprovider", *tests],
+                              check=False, cwd=scratch, env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
-        return "timeout", time.perf_counter() - start
-    if report_failure and proc.returncode != 0:
-        print("\n".join(proc.stdout.splitlines()[-15:]), file=sys.stderr)
-    return ("survived" if proc.returncode == 0 else "caught"), time.perf_counter() - start
+        return "timeout", time.perf_counter() - start, [], ""
+    seconds = time.perf_counter() - start
+    if proc.returncode == 0:
+        return "survived", seconds, [], ""
+    failed = [line.split()[1] for line in proc.stdout.splitlines() if line.startswith(("FAILED ", "ERROR "))
+              and len(line.split()) > 1]
+    return "caught", seconds, failed, "\n".join(proc.stdout.splitlines()[-15:])
 
 
 def _targets(names) -> list[Path]:
@@ -219,22 +284,36 @@ def _percent(score) -> str:
     return "-" if score is None else f"{100 * score:.0f} %"
 
 
-def report(mutants: list[Mutant]) -> tuple[dict, str]:
+def report(mutants: list[Mutant], equivalent: dict | None = None) -> tuple[dict, str]:
+    """Per folder: mutants run, caught (failed or timed out), equivalent (explained), survived; score =
+    caught / (mutants - equivalent)."""
+    equivalent = equivalent or {}
     folders: dict[str, dict[str, int]] = {}
     for m in mutants:
-        f = folders.setdefault(_folder(m.module), {"mutants": 0, "caught": 0})
+        f = folders.setdefault(_folder(m.module), {"mutants": 0, "caught": 0, "equivalent": 0, "survived": 0})
         if m.status != "pending":
             f["mutants"] += 1
             f["caught"] += m.status in ("caught", "timeout")
-    total = {"mutants": sum(f["mutants"] for f in folders.values()), "caught": sum(f["caught"] for f in folders.values())}
+            f["equivalent"] += m.status == "equivalent"
+            f["survived"] += m.status == "survived"
+    total = {key: sum(f[key] for f in folders.values()) for key in ("mutants", "caught", "equivalent", "survived")}
     for f in (*folders.values(), total):
-        f["score"] = f["caught"] / f["mutants"] if f["mutants"] else None
+        scored = f["mutants"] - f["equivalent"]
+        f["score"] = f["caught"] / scored if scored else None
     survivors = [asdict(m) for m in mutants if m.status == "survived"]
-    lines = ["# Mutation testing (`./dev mutate`)", "", "| folder | mutants | caught | score |", "| --- | --- | --- | --- |"]
+    explained = [asdict(m) for m in mutants if m.status == "equivalent"]
+    lines = ["# Mutation testing (`./dev mutate`)", "", "Score: caught / (mutants - equivalent).", "",
+             "| folder | mutants | caught | equivalent | survived | score |", "| --- | --- | --- | --- | --- | --- |"]
     for name, f in sorted(folders.items()):
-        lines.append(f"| {name} | {f['mutants']} | {f['caught']} | {_percent(f['score'])} |")
-    lines.append(f"| **all** | {total['mutants']} | {total['caught']} | {_percent(total['score'])} |")
-    lines += ["", "## Survivors", ""] + [f"- `{s['module']}:{s['line']}` {s['description']}" for s in survivors]
+        lines.append(f"| {name} | {f['mutants']} | {f['caught']} | {f['equivalent']} | {f['survived']} | "
+                     f"{_percent(f['score'])} |")
+    lines.append(f"| **all** | {total['mutants']} | {total['caught']} | {total['equivalent']} | {total['survived']} | "
+                 f"{_percent(total['score'])} |")
+    lines += ["", "## Survivors", ""] + [f"- `{s['module']}:{s['line']}` {s['description']}: `{s['source']}`"
+                                         for s in survivors]
+    lines += ["", "## Equivalent (tools/mutate_equivalent.txt)", ""]
+    lines += [f"- `{e['module']}:{e['line']}` {e['description']}: "
+              f"{equivalent.get((e['module'], e['source'], e['description']), '')}" for e in explained]
     return {"folders": folders, "total": total, "survivors": survivors, "mutants": [asdict(m) for m in mutants]}, \
         "\n".join(lines) + "\n"
 
@@ -242,57 +321,79 @@ def report(mutants: list[Mutant]) -> tuple[dict, str]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="./dev mutate", description=__doc__.split("\n\n")[0])
     p.add_argument("targets", nargs="*", default=list(DEFAULT_TARGETS), help=f"modules or folders (default: {' '.join(DEFAULT_TARGETS)})")
-    p.add_argument("--sample", type=int, default=0, metavar="N", help="at most N mutants per module, drawn at random (default: all)")
+    p.add_argument("--sample", type=int, default=0, metavar="N",
+                   help="at most N mutants per module, drawn at random, the same for a module whatever the others (default: all)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
-    p.add_argument("--timeout-factor", type=float, default=3.0, help="a mutant's tests time out at this multiple of the clean run")
+    p.add_argument("--timeout-factor", type=float, default=3.0,
+                   help="a mutant's tests time out at this multiple of their longest passing run (at least 30 s)")
+    p.add_argument("--max-seconds", type=float, default=1800.0,
+                   help="the timeout of a test list not yet seen passing (default 1800)")
+    p.add_argument("--check-equivalent", action="store_true",
+                   help="also run the mutants listed as equivalent (by default they are not run and count as explained)")
     p.add_argument("--out", default="results/mutate", help="report folder (default results/mutate)")
-    p.add_argument("--list", action="store_true", help="only list the mutants")
+    p.add_argument("--list", action="store_true", help="only list the mutants and the test files each would run")
     args = p.parse_args(argv)
-    rng = random.Random(args.seed)
+    equivalent = load_equivalent()
     mutants: list[Mutant] = []
     for module in _targets(args.targets):
         sites = module_sites(module)
         chosen = list(range(len(sites)))
+        rel = str(module.relative_to(ROOT))
         if args.sample and len(chosen) > args.sample:
-            chosen = sorted(rng.sample(chosen, args.sample))
-        mutants += [Mutant(str(module.relative_to(ROOT)), sites[k][0], sites[k][1], k) for k in chosen]
+            chosen = sorted(random.Random(f"{args.seed}:{rel}").sample(chosen, args.sample))
+        mutants += [Mutant(rel, sites[k][0], sites[k][1], k, source=sites[k][2]) for k in chosen]
     if args.list:
         for m in mutants:
-            print(f"{m.module}:{m.line} {m.description}")
+            print(f"{m.module}:{m.line} {m.description}  [{len(tests_for(ROOT / m.module))} test files]")
         return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="legvision-mutate-") as tmp:
         scratch = Path(tmp)
         _scratch_copy(scratch)
-        baseline: dict[str, float] = {}
+        # A clean run of a mutant's whole test list is only needed to set its timeout: a survivor's run is one (the
+        # mutant changed nothing those tests see). A caught mutant is confirmed by running the test that failed on
+        # the clean code: it must pass there.
+        clean_seconds: dict[str, float] = {}
+        clean_ok: dict[str, bool] = {}
         for k, m in enumerate(mutants):
-            module = ROOT / m.module
-            tests = tests_for(module)
-            key = " ".join(tests)
-            if key not in baseline:
-                status, seconds = _run_tests(scratch, tests, timeout=3600, report_failure=True)
-                if status != "survived":
-                    print(f"mutate: the clean tests fail for {m.module} ({key}); skipping its mutants", file=sys.stderr)
-                    baseline[key] = -1.0
-                else:
-                    baseline[key] = seconds
-            if baseline[key] < 0:
-                m.status = "pending"
+            key3 = (m.module, m.source, m.description)
+            if key3 in equivalent and not args.check_equivalent:
+                m.status = "equivalent"
+                print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description}", file=sys.stderr)
                 continue
-            source = module.read_text()
-            mutated = ast.unparse(_apply(ast.parse(source), m.index))
+            tests = tests_for(scratch / m.module, scratch)  # the tests as they were when the run started
+            m.tests = len(tests)
+            key = " ".join(tests)
+            timeout = max(30.0, args.timeout_factor * clean_seconds[key]) if key in clean_seconds else args.max_seconds
             target = scratch / m.module
+            source = target.read_text()
             try:
-                target.write_text(mutated)
-                m.status, m.seconds = _run_tests(scratch, tests, timeout=max(30.0, args.timeout_factor * baseline[key]))
+                target.write_text(ast.unparse(_apply(ast.parse(source), m.index)))
+                m.status, m.seconds, failed, tail = _run_tests(scratch, tests, timeout)
             finally:
                 target.write_text(source)
-            print(f"[{k + 1}/{len(mutants)}] {m.status:8s} {m.module}:{m.line} {m.description}", file=sys.stderr, flush=True)
-            data, text = report(mutants)
+            if m.status == "survived":
+                clean_seconds[key] = max(clean_seconds.get(key, 0.0), m.seconds)
+                if key3 in equivalent:
+                    m.status = "equivalent"
+            elif m.status == "caught":
+                checks = failed[:1] or tests  # no test id (a collection error): the whole list, clean
+                check = " ".join(checks)
+                if check not in clean_ok:
+                    clean_ok[check] = _run_tests(scratch, checks, args.max_seconds)[0] == "survived"
+                if not clean_ok[check]:
+                    print(f"mutate: {check} fails on the clean code too; {m.module}:{m.line} left pending\n{tail}",
+                          file=sys.stderr)
+                    m.status = "pending"
+            print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description} "
+                  f"({m.seconds:.0f} s, {m.tests} test files)", file=sys.stderr, flush=True)
+            data, text = report(mutants, equivalent)
             (out / "mutants.json").write_text(json.dumps(data, indent=1))
             (out / "mutants.md").write_text(text)
-    data, text = report(mutants)
+    data, text = report(mutants, equivalent)
+    (out / "mutants.json").write_text(json.dumps(data, indent=1))
+    (out / "mutants.md").write_text(text)
     print(text)
     return 0
 
