@@ -23,6 +23,7 @@ import os
 import random
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -35,6 +36,9 @@ LAYERS = ("models", "systems", "diagrams", "analysis", "cli")
 DEFAULT_TARGETS = ("models", "systems", "analysis/calibration", "analysis/stability.py", "analysis/singularity.py",
                    "analysis/linearization.py")
 EQUIVALENT_FILE = ROOT / "tools" / "mutate_equivalent.txt"
+# Left out of every mutant's tests: the CLI's process-level robustness (signals, kills, Dask, resource limits: exit
+# codes and files kept, not the mathematics), 430 of the suite's 772 s (pytest --junitxml, loaded machine).
+LEFT_OUT = ("tests/cli/test_robustness*.py",)
 
 BINOP_SWAPS = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.Pow: ast.Mult,
                ast.FloorDiv: ast.Div, ast.Mod: ast.FloorDiv}
@@ -197,13 +201,14 @@ def tests_for(module: Path, root: Path = ROOT) -> list[str]:
     module also test_<package>*.py), then every test file importing the module (or its package, which re-exports it),
     directly or through a test helper, lower layers first. A module no test imports (a LeafSystem only diagrams
     build) gets the tests of the library modules importing it. tests/test_*.py (layers, packaging, examples) check the
-    repository's structure, not the mathematics, and are left out."""
+    repository's structure, not the mathematics, and are left out, as are LEFT_OUT."""
     rel = module.relative_to(root)
     layer = rel.parts[0]
     stems = {module.stem} | ({rel.parts[-2]} if len(rel.parts) > 2 else set())
     own = sorted({str(p.relative_to(root)) for s in stems for p in (root / "tests" / layer).glob(f"test_{s}*.py")})
     names = [_dotted(module, root)] + ([_dotted(module.parent, root)] if len(rel.parts) > 2 else [])
-    texts = {p: p.read_text() for p in (root / "tests").glob("*/*.py")}
+    left_out = {p for pattern in LEFT_OUT for p in root.glob(pattern)}
+    texts = {p: p.read_text() for p in (root / "tests").glob("*/*.py") if p not in left_out}
     importers = _importers(texts, names, root)
     if not own and not importers:
         users = [p for folder in LAYERS for p in (root / folder).rglob("*.py")
@@ -332,7 +337,10 @@ def main(argv=None) -> int:
                    help="also run the mutants listed as equivalent (by default they are not run and count as explained)")
     p.add_argument("--out", default="results/mutate", help="report folder (default results/mutate)")
     p.add_argument("--list", action="store_true", help="only list the mutants and the test files each would run")
+    p.add_argument("--tests", nargs="+", metavar="TEST", help="run these tests instead of tests_for's (while writing a "
+                   "test: which mutants of one module does it catch?)")
     args = p.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # kill: still remove the scratch copy
     equivalent = load_equivalent()
     mutants: list[Mutant] = []
     for module in _targets(args.targets):
@@ -344,7 +352,7 @@ def main(argv=None) -> int:
         mutants += [Mutant(rel, sites[k][0], sites[k][1], k, source=sites[k][2]) for k in chosen]
     if args.list:
         for m in mutants:
-            print(f"{m.module}:{m.line} {m.description}  [{len(tests_for(ROOT / m.module))} test files]")
+            print(f"{m.module}:{m.line} {m.description}: {m.source}  [{len(tests_for(ROOT / m.module))} test files]")
         return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -362,7 +370,7 @@ def main(argv=None) -> int:
                 m.status = "equivalent"
                 print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description}", file=sys.stderr)
                 continue
-            tests = tests_for(scratch / m.module, scratch)  # the tests as they were when the run started
+            tests = args.tests or tests_for(scratch / m.module, scratch)  # the tests as they were when the run started
             m.tests = len(tests)
             key = " ".join(tests)
             timeout = max(30.0, args.timeout_factor * clean_seconds[key]) if key in clean_seconds else args.max_seconds
