@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import hashlib
 import json
 import os
 import random
@@ -56,6 +57,9 @@ class Mutant:
     seconds: float = 0.0
     source: str = ""  # the mutated line, stripped (what EQUIVALENT_FILE matches, line numbers move)
     tests: int = 0  # how many test files were run
+    module_sha: str = ""  # of the module's source
+    caught_by: str = ""  # the test that failed (path::name), and the sha of its file
+    caught_by_sha: str = ""
 
 
 class _Sites(ast.NodeVisitor):
@@ -220,6 +224,20 @@ def tests_for(module: Path, root: Path = ROOT) -> list[str]:
     return found or [f"tests/{layer}"]
 
 
+def _sha(path: Path) -> str:
+    return hashlib.sha1(path.read_bytes()).hexdigest() if path.is_file() else ""
+
+
+def _reusable(previous: dict | None, m: Mutant, root: Path) -> bool:
+    """Whether a previous run's verdict `caught` still holds: same module source, same site, and the test that failed
+    then is in an unchanged file (the tests are deterministic: every generator is seeded)."""
+    if not previous or previous.get("status") not in ("caught", "timeout") or not previous.get("caught_by"):
+        return False
+    same_site = all(previous.get(k) == getattr(m, k) for k in ("module", "index", "description", "module_sha"))
+    test_file = previous["caught_by"].split("::")[0]
+    return same_site and _sha(root / test_file) == previous.get("caught_by_sha")
+
+
 def load_equivalent(path: Path = EQUIVALENT_FILE) -> dict[tuple[str, str, str], str]:
     """(module, stripped source line, description) -> reason, from lines `module | source | description | reason`."""
     entries = {}
@@ -262,8 +280,8 @@ def _run_tests(scratch: Path, tests: list[str], timeout: float) -> tuple[str, fl
     seconds = time.perf_counter() - start
     if proc.returncode == 0:
         return "survived", seconds, [], ""
-    failed = [line.split()[1] for line in proc.stdout.splitlines() if line.startswith(("FAILED ", "ERROR "))
-              and len(line.split()) > 1]
+    failed = [line.split(" ", 1)[1].split(" - ")[0].strip() for line in proc.stdout.splitlines()
+              if line.startswith(("FAILED ", "ERROR ")) and " " in line]
     return "caught", seconds, failed, "\n".join(proc.stdout.splitlines()[-15:])
 
 
@@ -337,6 +355,8 @@ def main(argv=None) -> int:
                    help="also run the mutants listed as equivalent (by default they are not run and count as explained)")
     p.add_argument("--out", default="results/mutate", help="report folder (default results/mutate)")
     p.add_argument("--list", action="store_true", help="only list the mutants and the test files each would run")
+    p.add_argument("--reuse", metavar="JSON", help="a previous run's mutants.json: a mutant caught there by a test whose "
+                   "file and whose module are unchanged is not run again")
     p.add_argument("--tests", nargs="+", metavar="TEST", help="run these tests instead of tests_for's (while writing a "
                    "test: which mutants of one module does it catch?)")
     args = p.parse_args(argv)
@@ -349,7 +369,12 @@ def main(argv=None) -> int:
         rel = str(module.relative_to(ROOT))
         if args.sample and len(chosen) > args.sample:
             chosen = sorted(random.Random(f"{args.seed}:{rel}").sample(chosen, args.sample))
-        mutants += [Mutant(rel, sites[k][0], sites[k][1], k, source=sites[k][2]) for k in chosen]
+        sha = _sha(module)
+        mutants += [Mutant(rel, sites[k][0], sites[k][1], k, source=sites[k][2], module_sha=sha) for k in chosen]
+    previous = {}
+    if args.reuse:
+        previous = {(d["module"], d["index"], d["description"]): d
+                    for d in json.loads(Path(args.reuse).read_text())["mutants"]}
     if args.list:
         for m in mutants:
             print(f"{m.module}:{m.line} {m.description}: {m.source}  [{len(tests_for(ROOT / m.module))} test files]")
@@ -370,23 +395,40 @@ def main(argv=None) -> int:
                 m.status = "equivalent"
                 print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description}", file=sys.stderr)
                 continue
+            old = previous.get((m.module, m.index, m.description))
+            if _reusable(old, m, scratch):
+                m.status, m.seconds, m.tests = old["status"], 0.0, old["tests"]
+                m.caught_by, m.caught_by_sha = old["caught_by"], old["caught_by_sha"]
+                print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description} (reused: "
+                      f"{m.caught_by})", file=sys.stderr, flush=True)
+                continue
             tests = args.tests or tests_for(scratch / m.module, scratch)  # the tests as they were when the run started
             m.tests = len(tests)
-            key = " ".join(tests)
-            timeout = max(30.0, args.timeout_factor * clean_seconds[key]) if key in clean_seconds else args.max_seconds
+            # Two stages: the tests of the module's own layer first (they catch most mutants, and a smaller pytest
+            # collects faster), then the others, only if the first stage passed.
+            layer = f"tests/{Path(m.module).parts[0]}/"
+            stages = [part for part in ([t for t in tests if t.startswith(layer)], [t for t in tests if not t.startswith(layer)])
+                      if part]
             target = scratch / m.module
             source = target.read_text()
+            m.seconds, failed, tail = 0.0, [], ""
             try:
                 target.write_text(ast.unparse(_apply(ast.parse(source), m.index)))
-                m.status, m.seconds, failed, tail = _run_tests(scratch, tests, timeout)
+                for stage in stages:
+                    key = " ".join(stage)
+                    timeout = max(30.0, args.timeout_factor * clean_seconds[key]) if key in clean_seconds else args.max_seconds
+                    m.status, seconds, failed, tail = _run_tests(scratch, stage, timeout)
+                    m.seconds += seconds
+                    if m.status != "survived":
+                        break
+                    clean_seconds[key] = max(clean_seconds.get(key, 0.0), seconds)
             finally:
                 target.write_text(source)
             if m.status == "survived":
-                clean_seconds[key] = max(clean_seconds.get(key, 0.0), m.seconds)
                 if key3 in equivalent:
                     m.status = "equivalent"
             elif m.status == "caught":
-                checks = failed[:1] or tests  # no test id (a collection error): the whole list, clean
+                checks = failed[:1] or stage  # no test id (a collection error): the whole stage, clean
                 check = " ".join(checks)
                 if check not in clean_ok:
                     clean_ok[check] = _run_tests(scratch, checks, args.max_seconds)[0] == "survived"
@@ -394,6 +436,8 @@ def main(argv=None) -> int:
                     print(f"mutate: {check} fails on the clean code too; {m.module}:{m.line} left pending\n{tail}",
                           file=sys.stderr)
                     m.status = "pending"
+                elif failed:
+                    m.caught_by, m.caught_by_sha = failed[0], _sha(scratch / failed[0].split("::")[0])
             print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description} "
                   f"({m.seconds:.0f} s, {m.tests} test files)", file=sys.stderr, flush=True)
             data, text = report(mutants, equivalent)
