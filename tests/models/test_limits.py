@@ -1,0 +1,26 @@
+"""Memory limits: sizes printed in binary units, a request over the share of available memory refused by key."""
+import pytest
+
+from legvision.models import limits
+from legvision.models.errors import ConfigError
+
+
+@pytest.mark.parametrize("nbytes, text", [
+    (3 * 2**40, "3 TB"), (1.5 * 2**30, "1.5 GB"), (2**30 - 2**20, "1.02e+03 MB"), (5 * 2**20, "5 MB"), (512.0, "0.5 kB"),
+])
+def test_sizes_in_binary_units(nbytes, text):
+    assert limits._size(nbytes) == text
+
+
+def test_a_request_over_the_share_of_available_memory_is_refused_by_key(monkeypatch):
+    monkeypatch.setattr(limits, "available_memory_bytes", lambda: 10 * 2**30)
+    limits.check_fits(0.79 * 10 * 2**30, "the scans", "scan.resolution")
+    with pytest.raises(ConfigError, match=r"scan.resolution: the scans need about 8.1 GB of memory, more than the 8 GB"):
+        limits.check_fits(0.81 * 10 * 2**30, "the scans", "scan.resolution")
+
+
+def test_available_memory_is_positive_and_at_most_the_physical_memory():
+    import os
+
+    physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    assert 0 < limits.available_memory_bytes() <= physical
