@@ -371,6 +371,11 @@ def main(argv=None) -> int:
             chosen = sorted(random.Random(f"{args.seed}:{rel}").sample(chosen, args.sample))
         sha = _sha(module)
         mutants += [Mutant(rel, sites[k][0], sites[k][1], k, source=sites[k][2], module_sha=sha) for k in chosen]
+    targeted = {m.module for m in mutants}
+    for module, source, description in equivalent:
+        if module in targeted and not any((src, d) == (source, description) for _, d, src in module_sites(ROOT / module)):
+            print(f"mutate: {EQUIVALENT_FILE.name}: no site '{module} | {source} | {description}' any more (stale)",
+                  file=sys.stderr)
     previous = {}
     if args.reuse:
         previous = {(d["module"], d["index"], d["description"]): d
