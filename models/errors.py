@@ -3,7 +3,6 @@
 The CLI turns any `LegvisionError` into one line on stderr and its `exit_code` (2: refused).
 """
 
-EXIT_DONE = 0
 EXIT_REFUSED = 2  # bad input or an impossible request, detected before or while running
 EXIT_DIVERGED = 3  # the simulation diverged: stopped, summary.json says "status": "diverged" and why
 EXIT_BACKEND_LOST = 4  # the Dask scheduler went away: what was written is kept, rerun to resume
