@@ -355,6 +355,7 @@ def main(argv=None) -> int:
                    help="also run the mutants listed as equivalent (by default they are not run and count as explained)")
     p.add_argument("--out", default="results/mutate", help="report folder (default results/mutate)")
     p.add_argument("--list", action="store_true", help="only list the mutants and the test files each would run")
+    p.add_argument("--resume", metavar="JSON", help="an interrupted run's mutants.json, same tree: keep its verdicts")
     p.add_argument("--reuse", metavar="JSON", help="a previous run's mutants.json: a mutant caught there by a test whose "
                    "file and whose module are unchanged is not run again")
     p.add_argument("--tests", nargs="+", metavar="TEST", help="run these tests instead of tests_for's (while writing a "
@@ -376,6 +377,10 @@ def main(argv=None) -> int:
         if module in targeted and not any((src, d) == (source, description) for _, d, src in module_sites(ROOT / module)):
             print(f"mutate: {EQUIVALENT_FILE.name}: no site '{module} | {source} | {description}' any more (stale)",
                   file=sys.stderr)
+    done = {}
+    if args.resume:
+        done = {(d["module"], d["index"], d["description"], d["module_sha"]): d
+                for d in json.loads(Path(args.resume).read_text())["mutants"] if d["status"] != "pending"}
     previous = {}
     if args.reuse:
         previous = {(d["module"], d["index"], d["description"]): d
@@ -399,6 +404,12 @@ def main(argv=None) -> int:
             if key3 in equivalent and not args.check_equivalent:
                 m.status = "equivalent"
                 print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description}", file=sys.stderr)
+                continue
+            kept = done.get((m.module, m.index, m.description, m.module_sha))
+            if kept:
+                for name in ("status", "seconds", "tests", "caught_by", "caught_by_sha"):
+                    setattr(m, name, kept[name])
+                print(f"[{k + 1}/{len(mutants)}] {m.status:10s} {m.module}:{m.line} {m.description} (resumed)", file=sys.stderr)
                 continue
             old = previous.get((m.module, m.index, m.description))
             if _reusable(old, m, scratch):
