@@ -1,4 +1,5 @@
-"""read_json's size limit: a file of exactly MAX_JSON_BYTES (64 MiB) is read, one byte more is refused unread."""
+"""read_text's size limit (JSON and TOML inputs): a file of exactly MAX_INPUT_BYTES (64 MiB) is read, one byte
+more is refused unread."""
 import pytest
 
 from legvision.models import io
@@ -6,16 +7,16 @@ from legvision.models.errors import ConfigError
 
 
 def test_the_size_limit_is_64_mib_inclusive(tmp_path):
-    assert io.MAX_JSON_BYTES == 64 * 1024 * 1024  # the documented limit (a calibration file is ~2 kB)
+    assert io.MAX_INPUT_BYTES == 64 * 1024 * 1024  # the documented limit (a calibration file is ~2 kB)
     at_limit = tmp_path / "at_limit.json"
     with open(at_limit, "wb") as f:
         f.write(b'{"a": 1}')
-        f.truncate(io.MAX_JSON_BYTES)  # zero bytes after the JSON: read, then refused as not valid JSON
+        f.truncate(io.MAX_INPUT_BYTES)  # zero bytes after the JSON: read, then refused as not valid JSON
     with pytest.raises(ConfigError, match="not valid JSON"):
         io.read_json(at_limit, "calibration")
     over = tmp_path / "over.json"
     with open(over, "wb") as f:
-        f.truncate(io.MAX_JSON_BYTES + 1)  # sparse: nothing is written, nothing must be read
+        f.truncate(io.MAX_INPUT_BYTES + 1)  # sparse: nothing is written, nothing must be read
     with pytest.raises(ConfigError, match="larger than 64 MB"):
         io.read_json(over, "calibration")
 
