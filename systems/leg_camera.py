@@ -65,7 +65,7 @@ class LegCamera(LeafSystem):
         self.period = 1.0 / float(rate_hz)
         self._noise_index = self.DeclareNumericParameter(BasicVector([float(noise_deg), float(seed)]))
         self._stream = self.DeclareCacheEntry(
-            "noise_stream", ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_stream),
+            "noise_stream", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_stream),
             prerequisites_of_calc={self.numeric_parameter_ticket(NumericParameterIndex(self._noise_index))})
         self._poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._edges_index = self.DeclareDiscreteState(36)
