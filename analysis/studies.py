@@ -38,6 +38,15 @@ class TailsCell:
         return f"lt{self.gain_times_period:g}_noise{self.noise_deg:g}"
 
 
+def check_noise_levels_and_reps(noises_deg, reps: int) -> None:
+    """ConfigError for a negative or non-finite noise level or reps < 1 (every study's sweep)."""
+    for noise in noises_deg:
+        if not (np.isfinite(noise) and noise >= 0.0):
+            raise ConfigError(f"noise levels must be non-negative angles in degrees, got {noise}")
+    if reps < 1:
+        raise ConfigError(f"--reps must be at least 1, got {reps}")
+
+
 def check_tails_grid(gains_times_period, noises_deg, reps: int) -> None:
     """ConfigError for an empty sweep, lambda T outside (0, 2) (the sampled loop's stability bound), a negative noise."""
     if not len(gains_times_period) or not len(noises_deg):
@@ -45,11 +54,7 @@ def check_tails_grid(gains_times_period, noises_deg, reps: int) -> None:
     for lt in gains_times_period:
         if not (np.isfinite(lt) and 0.0 < lt < 2.0):
             raise ConfigError(f"lambda T must lie in (0, 2), where the sampled loop e_(k+1) = (1 - lambda T) e_k is stable; got {lt}")
-    for noise in noises_deg:
-        if not (np.isfinite(noise) and noise >= 0.0):
-            raise ConfigError(f"noise levels must be non-negative angles in degrees, got {noise}")
-    if reps < 1:
-        raise ConfigError(f"--reps must be at least 1, got {reps}")
+    check_noise_levels_and_reps(noises_deg, reps)
 
 
 def tail_pose_errors(cfg, result, fraction: float = TAIL_FRACTION) -> dict[str, np.ndarray]:

@@ -15,7 +15,8 @@ import numpy as np
 
 from legvision.analysis.batched_loop import simulate_batched_loop
 from legvision.analysis.campaign import repetition_seed
-from legvision.analysis.studies import calibrate_linear_batch, tail_pose_errors, tail_summary
+from legvision.analysis.studies import (calibrate_linear_batch, check_noise_levels_and_reps, tail_pose_errors,
+                                        tail_summary)
 from legvision.models.errors import ConfigError, LegvisionError
 
 # The paper's VI-D calibration errors (largest component error of the ^cA_i), mm, per noise level (deg).
@@ -42,11 +43,7 @@ def check_geometry_grid(distances, radii, noises_deg, reps: int) -> None:
         for v in values:
             if not (np.isfinite(v) and v > 0.0):
                 raise ConfigError(f"{what} must be positive lengths in metres, got {v}")
-    for noise in noises_deg:
-        if not (np.isfinite(noise) and noise >= 0.0):
-            raise ConfigError(f"noise levels must be non-negative angles in degrees, got {noise}")
-    if reps < 1:
-        raise ConfigError(f"--reps must be at least 1, got {reps}")
+    check_noise_levels_and_reps(noises_deg, reps)
 
 
 def camera_at_distance(cfg, distance_m: float, leg_radius_m: float):
