@@ -9,16 +9,13 @@ DIR resumes from the repetitions already there.
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing as mp
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from distributed import as_completed
 
 from legvision.analysis.calibration import (
     METHODS,
@@ -30,8 +27,9 @@ from legvision.analysis.calibration import (
     partial_mask,
     rms_point_error_bound,
 )
+from legvision.analysis.dask_cluster import connect_dask, gather_as_completed
 from legvision.diagrams.calibration_procedure import record_extremal_edges
-from legvision.models.errors import BackendLostError, ConfigError
+from legvision.models.errors import ConfigError
 from legvision.models.io import read_json, write_json_atomic
 from legvision.models.progress import progress_bar
 
@@ -135,11 +133,24 @@ def prepare_campaign_dir(out_dir: Path, manifest: dict, reps: int) -> dict[int, 
     else:
         write_json_atomic(path, manifest)
     done = {}
-    for r in range(reps):
-        p = rep_path(out_dir, r)
-        if p.exists():
-            done[r] = load_repetition(p, r, manifest["method"])
+    for r in sorted(_saved_repetitions(out_dir / "reps")):
+        if r < reps:
+            done[r] = load_repetition(rep_path(out_dir, r), r, manifest["method"])
     return done
+
+
+def _saved_repetitions(reps_dir: Path) -> list[int]:
+    """The repetition numbers with a file in DIR/reps, from one listing of the folder (a stat per repetition
+    took 30 s before a 3-million-repetition campaign could start)."""
+    if not reps_dir.is_dir():
+        return []
+    found = []
+    with os.scandir(reps_dir) as entries:
+        for entry in entries:
+            name = entry.name
+            if name.startswith("rep_") and name.endswith(".json") and name[4:-5].isdigit():
+                found.append(int(name[4:-5]))
+    return found
 
 
 # ---------------------------------------------------------------------------------------------
@@ -159,80 +170,13 @@ def _chunk_size(method: str, path: str) -> int:
     return 1 if path == "diagram" else CHUNK_REPETITIONS[method]
 
 
-async def _scheduler_identity(address: str, timeout_s: float) -> dict:
-    from distributed.comm import connect
-
-    comm = await connect(address, timeout=timeout_s)
-    try:
-        await comm.write({"op": "identity", "reply": True})
-        return await comm.read()
-    finally:
-        comm.abort()
-
-
-def _quiet_distributed_logs() -> None:
-    """distributed logs a lost scheduler as tracebacks; the campaign says it in one line itself."""
-    import logging
-
-    names = [n for n in logging.root.manager.loggerDict if n == "distributed" or n.startswith("distributed.")]
-    for name in names:
-        logger = logging.getLogger(name)
-        logger.setLevel(logging.CRITICAL)
-        for handler in logger.handlers:
-            handler.setLevel(logging.CRITICAL)
-
-
-def _connect_dask(address: str, timeout_s: float = 5.0):
-    """A Client of the scheduler at `address`, after checking within `timeout_s` that it is one.
-
-    distributed.Client waits forever on a server that accepts the connection but does not speak
-    Dask's protocol (an HTTP port, for instance), whatever its timeout: ask the scheduler for its
-    identity first, under a hard asyncio timeout.
-    """
-    import asyncio
-
-    from distributed import Client
-
-    try:
-        identity = asyncio.run(asyncio.wait_for(_scheduler_identity(address, timeout_s), timeout_s))
-    except (asyncio.TimeoutError, TimeoutError):
-        raise ConfigError(f"no Dask scheduler answered at {address!r} within {timeout_s:g} s "
-                          "(--dask-timeout; is it a scheduler's address, e.g. tcp://host:8786?)") from None
-    except (OSError, ValueError, TypeError) as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
-    if not isinstance(identity, dict) or identity.get("type") != "Scheduler":
-        kind = identity.get("type") if isinstance(identity, dict) else None
-        raise ConfigError(f"{address!r} is not a Dask scheduler (it answers as {kind or 'something else'})")
-    if not identity.get("workers"):
-        raise ConfigError(f"the Dask scheduler at {address!r} has no workers")
-    _quiet_distributed_logs()
-    try:
-        return Client(address, timeout=f"{timeout_s}s")
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
-
-
 def _run_on_dask(client, address, problem, method, amplitude_rad, seed, chunks, on_chunk, path, cfg) -> str:
     """Submit every chunk (the problem travels inside each task, not scattered: a task whose worker dies
     is recomputed elsewhere, while scattered data is lost with its holder)."""
-    from distributed.client import FutureCancelledError
-    from distributed.comm import CommClosedError
-    from distributed.scheduler import KilledWorker
-
     n_workers = max(1, sum(client.nthreads().values()))
     futures = [client.submit(run_chunk, problem, method, amplitude_rad, seed, c, path, cfg, pure=False, retries=2)
                for c in chunks]
-    try:
-        for fut in as_completed(futures):
-            on_chunk(fut.result())
-    except (FutureCancelledError, CommClosedError, KilledWorker, OSError, TimeoutError) as exc:
-        what = ("lost the Dask scheduler at " + address if client.status != "running"
-                else f"the Dask cluster at {address} failed ({type(exc).__name__}: {str(exc).splitlines()[0]})")
-        raise BackendLostError(f"{what}; the repetitions written so far are kept: run the same command again "
-                               "to resume") from None
-    except BaseException:
-        client.cancel(futures)
-        raise
+    gather_as_completed(client, address, futures, lambda _fut, result: on_chunk(result), kept="repetitions")
     return f"dask ({n_workers} threads)"
 
 
@@ -331,7 +275,7 @@ def run_campaign(problem: CalibrationProblem, method: str, noise_deg: float, rep
     amplitude = float(np.deg2rad(noise_deg))
     t0 = time.perf_counter()
     out_dir = Path(out_dir) if out_dir is not None else None
-    client = _connect_dask(dask_scheduler, dask_timeout_s) if dask_scheduler else None  # before any file
+    client = connect_dask(dask_scheduler, dask_timeout_s) if dask_scheduler else None  # before any file
     try:
         return _run(problem, method, noise_deg, reps, seed, out_dir, workers, client, progress, config_raw, amplitude,
                     t0, path, cfg, dask_scheduler)

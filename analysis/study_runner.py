@@ -3,7 +3,7 @@
 A cell is a module-level function and its arguments (so Dask can ship it, as the calibration campaigns ship their
 chunks: analysis/campaign.py) whose result is a JSON row. Cell `key` is written atomically to DIR/cells/KEY.json
 with the study's settings; a rerun with the same settings takes the saved rows (resume after Ctrl-C, a kill or a
-lost scheduler) and runs only the others. The Dask client comes from the campaigns' `_connect_dask` (the
+lost scheduler) and runs only the others. The Dask client comes from the `analysis/dask_cluster.connect_dask` (the
 scheduler's identity checked first, under a hard timeout); a lost scheduler is BackendLostError (exit 4).
 """
 from __future__ import annotations
@@ -14,8 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from legvision.analysis.campaign import _connect_dask
-from legvision.models.errors import BackendLostError
+from legvision.analysis.dask_cluster import connect_dask, gather_as_completed
 from legvision.models.io import to_json_text, write_json_atomic
 
 
@@ -73,24 +72,9 @@ def run_cells(study: str, cells: list[StudyCell], cells_dir: Path, settings: dic
 
 def _run_on_dask(todo: list[StudyCell], address: str, timeout_s: float, done) -> None:
     """Every cell a task (retried twice if its worker dies); rows saved in completion order."""
-    from distributed import as_completed
-    from distributed.client import FutureCancelledError
-    from distributed.comm import CommClosedError
-    from distributed.scheduler import KilledWorker
-
-    client = _connect_dask(address, timeout_s)
+    client = connect_dask(address, timeout_s)
     try:
         futures = {client.submit(c.fn, *c.args, pure=False, retries=2): c for c in todo}
-        try:
-            for fut in as_completed(list(futures)):
-                done(futures[fut], fut.result())
-        except (FutureCancelledError, CommClosedError, KilledWorker, OSError, TimeoutError) as exc:
-            what = ("lost the Dask scheduler at " + address if client.status != "running"
-                    else f"the Dask cluster at {address} failed ({type(exc).__name__}: {str(exc).splitlines()[0]})")
-            raise BackendLostError(f"{what}; the cells written so far are kept: run the same command again "
-                                   "to resume") from None
-        except BaseException:
-            client.cancel(list(futures))
-            raise
+        gather_as_completed(client, address, list(futures), lambda fut, row: done(futures[fut], row), kept="cells")
     finally:
         client.close()

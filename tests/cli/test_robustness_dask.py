@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from legvision.analysis.campaign import _scheduler_identity
+from legvision.analysis.dask_cluster import scheduler_identity as _scheduler_identity
 
 PY = sys.executable
 REPS = int(os.environ.get("LEGVISION_DASK_REPS", "200"))
@@ -157,3 +157,34 @@ def test_an_address_that_is_not_a_dask_scheduler_fails_within_the_timeout(tmp_pa
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert "no Dask scheduler answered" in lines[0] and "1 s" in lines[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_failure_with_no_scheduler_answering_is_a_lost_scheduler_even_before_the_client_notices():
+    """The connection can close before the Client's status leaves "running" (CI saw a CommClosedError
+    reported as a failed cluster): with nothing answering at the address the message says the scheduler
+    is lost; with a scheduler answering it says the cluster failed and names the exception."""
+    from distributed.comm import CommClosedError
+
+    from legvision.analysis.dask_cluster import failure_message
+
+    class RunningClient:
+        status = "running"
+
+    exc = CommClosedError("in <TCP (closed) ConnectionPool.gather>: ConnectionResetError")
+    nobody = f"tcp://127.0.0.1:{_free_port()}"
+    message = failure_message(RunningClient(), nobody, exc, kept="cells")
+    assert message.startswith("lost the Dask scheduler at " + nobody) and "cells written so far" in message
+
+
+def test_a_failure_with_the_scheduler_still_answering_names_the_exception(cluster):
+    from distributed.comm import CommClosedError
+
+    from legvision.analysis.dask_cluster import failure_message
+
+    class RunningClient:
+        status = "running"
+
+    exc = CommClosedError("a worker's connection closed\nsecond line")
+    message = failure_message(RunningClient(), cluster.address, exc, kept="repetitions")
+    assert message.startswith(f"the Dask cluster at {cluster.address} failed (CommClosedError: a worker's connection "
+                              "closed)"), message
