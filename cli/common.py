@@ -141,17 +141,20 @@ def remove_stale_temp_files(out: Path) -> None:
             pass
 
 
-def claim_output_folder(out: str | Path, args, flag: str = "--out") -> Path:
+def claim_output_folder(out: str | Path, args, flag: str = "--out", command: str | None = None,
+                        resumable: bool | None = None) -> Path:
     """Make `out` this run's folder: checked writable, locked, stale temp files removed, and refused when it
     holds another run's results unless args.replace (then those results are removed first). The same
-    resumable command (calibrate, reproduce) may reuse its folder: its campaign manifest decides."""
+    resumable command (calibrate, reproduce, or `resumable`) may reuse its folder: its own saved settings
+    decide. `command` names the run in the folder's marker (default: args.command)."""
     import fcntl
     import json
     import shutil
 
     check_output_folder(out, flag)
     out = Path(out)
-    command = args.command
+    command = command or args.command
+    resumable = command in RESUMABLE if resumable is None else resumable
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     made = [name for name in (LOCK_NAME, RUN_MARKER) if not (out / name).exists()]
@@ -176,8 +179,9 @@ def claim_output_folder(out: str | Path, args, flag: str = "--out") -> Path:
         previous = "calibrate"
     elif "summary.json" in results:
         previous = "an earlier legvision version"
-    if results and not (command in RESUMABLE and previous == command):
-        what = f"legvision {previous}" if previous and " " not in previous else (previous or "files not written by legvision")
+    if results and not (resumable and previous == command):
+        what = (f"legvision {previous}" if previous and previous != "an earlier legvision version"
+                else (previous or "files not written by legvision"))
         listed = ", ".join(results[:4]) + (", ..." if len(results) > 4 else "")
         if not getattr(args, "replace", False):
             raise ConfigError(f"{flag} {out} holds the results of another run ({what}: {listed}); "

@@ -200,7 +200,7 @@ STUDIES = {"tails": _tails, "geometry": _geometry, "error-sources": _error_sourc
 def run(args) -> int:
     from pathlib import Path
 
-    from legvision.cli.common import check_output_folder, checked_seed
+    from legvision.cli.common import check_output_folder, checked_seed, claim_output_folder
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
     from legvision.models.io import save_figure_atomic, to_json_text, write_json_atomic, write_text_atomic
@@ -213,6 +213,8 @@ def run(args) -> int:
     check_output_folder(out)
     cfg = load_config(args.config, args.set)
     seed = checked_seed(cfg, args.seed)
+    # Locked while it runs; a rerun of the same study resumes (its saved cells carry their settings).
+    claim_output_folder(out, args, command=f"study {args.name}", resumable=True)
     result, text, figure = STUDIES[args.name](args, cfg, seed, out)
     write_json_atomic(out / f"{args.name}.json", result)
     write_text_atomic(out / f"{args.name}.md", text)

@@ -198,6 +198,7 @@ def test_a_folder_in_use_is_refused_and_stale_temp_files_are_cleaned(tmp_path):
     ["calibrate", "--config", str(Path(__file__).parents[2] / "examples/configs/two_cameras.toml")],
     ["track", "--input", "no_such.mcap"],
     ["calibrate", "--input", "no_such.mcap"],
+    ["study", "pixel-claim"],
 ])
 def test_every_command_locks_its_output_folder(tmp_path, args):
     """compare, --design-curve, several cameras and the --input commands claim --out as the others do: a folder

@@ -32,6 +32,21 @@ def test_tails_on_a_tiny_grid_writes_rows_and_resumes(tmp_path, capsys):
     assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "cells").iterdir()} == stamp
 
 
+def test_another_study_in_a_study_folder_is_refused_unless_replaced(tmp_path, capsys):
+    """A study's folder holds one study: another one is refused in one line naming the first (its tables
+    would sit beside the other's cells), and --replace clears it first."""
+    out = tmp_path / "o"
+    assert main(["study", "pixel-claim", "--quiet", "--out", str(out)]) == 0
+    capsys.readouterr()
+    argv = ["study", "tails", "--gains-times-period", "0.1", "--noise-deg", "0", "--reps", "1",
+            "--set", "scenario.duration=1", "--quiet", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "holds the results of another run (legvision study pixel-claim" in err and len(err.strip().splitlines()) == 1
+    assert main([*argv, "--replace"]) == 0
+    assert not (out / "pixel-claim.json").exists() and (out / "tails.json").exists()
+
+
 def test_tail_errors_from_lengths_is_the_forward_kinematics_of_the_goal_lengths():
     """At the goal's own leg lengths the tail error is zero; a known offset of the goal (a translation, a rotation)
     shows up in full."""
