@@ -394,6 +394,22 @@ def orthoglide_cameras(count: int) -> tuple[CameraModel, ...]:
     return tuple(cams)
 
 
+def observe_locations(sim, observed, q_nominal, stroke, images_per_locked_actuator, configs, rng, progress=None):
+    """Per camera location: step 1's images of each observed leg with its actuator locked at the two ends of
+    `stroke` around q_nominal (Section IV-A), and the images of the pose set `configs` (steps 2-4)."""
+    observations = []
+    for alpha, legs in enumerate(observed):
+        if progress:
+            progress(f"camera location {alpha + 1}/{len(observed)}: step 1 images of legs {[j + 1 for j in legs]}")
+        locked = tuple(tuple(step1_views(sim, alpha, j, [q_nominal[j] - stroke / 2, q_nominal[j] + stroke / 2],
+                                         images_per_locked_actuator, rng))
+                       for j in legs)
+        observations.append(LocationObservations(legs, locked, pose_set_views(sim, alpha, configs, rng)))
+    if progress:
+        progress("steps 2-4")
+    return observations
+
+
 def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, stroke: float, noise_rad: float, seed: int,
                 images_per_locked_actuator: int = 5, pose_set_size: int = 20, angle_spread: float = 0.15, position_spread: float = 0.10,
                 universal: bool = False, progress=None, pose_design: PoseDesign | None = None, record=None, v_EB_design: np.ndarray | None = None,
@@ -431,15 +447,8 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, X_oB_prior, X_oE_prior = in_intrinsic_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_intrinsic_frames(truth, p_EB_truth)
-    observations, configs = [], [platform.sample(rng) for _ in range(pose_set_size)]
-    for alpha, legs in enumerate(observed):
-        if progress:
-            progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
-        locked = tuple(tuple(step1_views(sim, alpha, j, [q_nominal[j] - stroke / 2, q_nominal[j] + stroke / 2], images_per_locked_actuator, rng))
-                       for j in legs)
-        observations.append(LocationObservations(legs, locked, pose_set_views(sim, alpha, configs, rng)))
-    if progress:
-        progress("steps 2-4")
+    configs = [platform.sample(rng) for _ in range(pose_set_size)]
+    observations = observe_locations(sim, observed, q_nominal, stroke, images_per_locked_actuator, configs, rng, progress)
     ident = identify_spatial(observations, prior_B, prior_EB)
     locations, views, base, lengths, p_EB = ident.locations, [o.pose_set for o in observations], ident.base, ident.lengths, ident.p_EB
     pose_errors = []
@@ -565,15 +574,9 @@ def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_pe
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_planar_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_planar_frames(truth, p_EB_truth)
-    observations, configs = [], [platform.sample(rng) for _ in range(pose_set_size)]
-    for alpha, legs in enumerate(observed):
-        if progress:
-            progress(f"camera location {alpha + 1}/{camera_locations}: step 1 images of legs {[j + 1 for j in legs]}")
-        locked = tuple(tuple(step1_views(sim, alpha, j, [q_nominal[j] - PLANAR_STROKE / 2, q_nominal[j] + PLANAR_STROKE / 2], images_per_locked_actuator, rng))
-                       for j in legs)
-        observations.append(LocationObservations(legs, locked, pose_set_views(sim, alpha, configs, rng)))
-    if progress:
-        progress("steps 2-4")
+    configs = [platform.sample(rng) for _ in range(pose_set_size)]
+    observations = observe_locations(sim, observed, q_nominal, PLANAR_STROKE, images_per_locked_actuator, configs, rng,
+                                     progress)
     ident = identify_spatial(observations, prior_B, prior_EB, planar=True)
     locations, views, base, lengths, p_EB = ident.locations, [o.pose_set for o in observations], ident.base, ident.lengths, ident.p_EB
     normal_errors = []
