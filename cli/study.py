@@ -60,11 +60,12 @@ def add_arguments(p):
     p.add_argument("--out", metavar="DIR", default="results/study", help="output folder (default: %(default)s/NAME)")
 
 
-def _list(text: str | None, flag: str) -> list[float] | None:
+def _list(text: str | None, flag: str, default: list[float] | None = None) -> list[float] | None:
+    """The comma-separated numbers of `flag`, or `default` when it is not given."""
     from legvision.models.errors import ConfigError
 
     if text is None:
-        return None
+        return default
     try:
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -111,10 +112,8 @@ def _tails(args, cfg, seed, out):
     from legvision.analysis.study_runner import StudyCell, run_cells
 
     grid = _grid(args, "tails")
-    gains = _list(args.gains_times_period, "--gains-times-period")
-    gains = grid["gains_times_period"] if gains is None else gains
-    noises = _list(args.noise_deg, "--noise-deg")
-    noises = grid["noises_deg"] if noises is None else noises
+    gains = _list(args.gains_times_period, "--gains-times-period", grid["gains_times_period"])
+    noises = _list(args.noise_deg, "--noise-deg", grid["noises_deg"])
     reps = grid["reps"] if args.reps is None else args.reps
     studies.check_tails_grid(gains, noises, reps)
     cfg = _with_duration(cfg, grid)
@@ -133,12 +132,9 @@ def _geometry(args, cfg, seed, out):
     from legvision.analysis.study_runner import StudyCell, run_cells
 
     grid = _grid(args, "geometry")
-    distances = _list(args.distances, "--distances")
-    distances = grid["distances"] if distances is None else distances
-    radii = _list(args.radii, "--radii")
-    radii = grid["radii"] if radii is None else radii
-    noises = _list(args.noise_deg, "--noise-deg")
-    noises = grid["noises_deg"] if noises is None else noises
+    distances = _list(args.distances, "--distances", grid["distances"])
+    radii = _list(args.radii, "--radii", grid["radii"])
+    noises = _list(args.noise_deg, "--noise-deg", grid["noises_deg"])
     reps = grid["reps"] if args.reps is None else args.reps
     lt = _one(args.gains_times_period, "--gains-times-period", GEOMETRY_GAIN_TIMES_PERIOD)
     sg.check_geometry_grid(distances, radii, noises, reps)
