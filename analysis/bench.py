@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -34,13 +34,14 @@ from legvision.analysis.image_noise import timing_ms
 from legvision.analysis.singularity import camera_leg_directions, camera_leg_map, d_inv_gram, pose_grid, scan_measures
 from legvision.analysis.stability import default_box
 from legvision.diagrams.bare_plant import run_bare_plant, run_plant_only
-from legvision.diagrams.closed_loop import simulate_closed_loop
+from legvision.diagrams.closed_loop import default_fused, simulate_closed_loop
 from legvision.models.pose import pose_between
 from legvision.models.so3 import angle_between, rotation_angle_between, rotation_from_rotvec, rotvec_from_rotation
 from legvision.systems.desired_leg_directions import desired_leg_directions
 from legvision.systems.leg_camera import LegCamera
 from legvision.systems.leg_direction_estimator import LegDirectionEstimator
 from legvision.systems.leg_servo_controller import LegServoController
+from legvision.systems.leg_vision_servo import LegVisionServo
 
 FULLY_VISIBLE = 0.99  # share of the tube's silhouette showing its own label
 
@@ -96,8 +97,11 @@ def measure_actuation(cfg, speed: float = 0.02, duration: float = 5.0) -> dict:
 
 
 def time_control_step(cfg, steps: int) -> dict:
-    """Mean wall time (ms) of one camera sample, one direction estimate and one servo update, at a pose near the goal,
-    and the same in process CPU time (`*_cpu_ms`)."""
+    """Mean wall time (ms) of one camera sample, one direction estimate and one servo update of the separate systems,
+    and of one control step of the fused LegVisionServo (camera sample + estimate + servo update in one discrete
+    update), at a pose near the goal, and the same in process CPU time (`*_cpu_ms`). `control_step_ms` is the step
+    `simulate` runs by default for `cfg`: the fused one where it applies (diagrams.closed_loop.default_fused), else
+    the sum of the three."""
     g, cam = cfg.geometry, cfg.camera
     start, goal = scenario_poses(cfg)
     X = pose_between(start, goal, 0.5)
@@ -145,12 +149,27 @@ def time_control_step(cfg, steps: int) -> dict:
         controller.GetInputPort("leg_lengths").FixValue(controller_context, lengths)
         controller.EvalUniquePeriodicDiscreteUpdate(controller_context)
 
-    (camera_ms, camera_cpu), (estimator_ms, estimator_cpu), (controller_ms, controller_cpu) = (
-        mean_ms(sample), mean_ms(estimate), mean_ms(servo))
+    fused = LegVisionServo(g, cam, goal, cam.X_CW.apply(g.p_WA), 1.0, 0.05, 0)
+    fused_context = fused.CreateDefaultContext()
+    quaternion = RotationMatrix(X.R).ToQuaternion()
+    pose_q = np.concatenate([[quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()], X.p, q])
+    fused_state = fused.AllocateDiscreteVariables()
+
+    def fused_step():
+        pose_q[7] += 1e-12  # a new input each call, as in the loop
+        fused.GetInputPort("pose_and_leg_lengths").FixValue(fused_context, pose_q)
+        fused.CalcForcedDiscreteVariableUpdate(fused_context, fused_state)  # one control step, as the periodic update
+
+    (camera_ms, camera_cpu), (estimator_ms, estimator_cpu), (controller_ms, controller_cpu), (fused_ms, fused_cpu) = (
+        mean_ms(sample), mean_ms(estimate), mean_ms(servo), mean_ms(fused_step))
+    separate_ms, separate_cpu = camera_ms + estimator_ms + controller_ms, camera_cpu + estimator_cpu + controller_cpu
+    by_default = default_fused(cfg)
     return {"camera_sample_ms": camera_ms, "direction_estimate_ms": estimator_ms, "servo_update_ms": controller_ms,
-            "control_step_ms": camera_ms + estimator_ms + controller_ms,
+            "control_step_ms": fused_ms if by_default else separate_ms,
             "camera_sample_cpu_ms": camera_cpu, "direction_estimate_cpu_ms": estimator_cpu,
-            "servo_update_cpu_ms": controller_cpu, "control_step_cpu_ms": camera_cpu + estimator_cpu + controller_cpu}
+            "servo_update_cpu_ms": controller_cpu, "control_step_cpu_ms": fused_cpu if by_default else separate_cpu,
+            "control_step_fused": by_default, "fused_control_step_ms": fused_ms, "fused_control_step_cpu_ms": fused_cpu,
+            "separate_control_step_ms": separate_ms, "separate_control_step_cpu_ms": separate_cpu}
 
 
 def benchmark_rendered_frames(cfg, frames: int = 30, region_of_interest: bool = True, progress=None) -> dict:

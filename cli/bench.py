@@ -6,7 +6,8 @@ DESCRIPTION = (
     "Runs the default Section VI-B scenario (no Meshcat), the bare plant (plant + actuation, zero "
     "command) and the plant alone (constant desired state, no Python system) for --duration simulated seconds, "
     "best of --repeat runs, and times one control step of each LeafSystem (camera sample, direction estimate, "
-    "servo update). Then (docs/performance.md): the refined calibration against its reference implementation "
+    "servo update, and the fused LegVisionServo's step that simulate runs by default). Then (docs/performance.md): "
+    "the refined calibration against its reference implementation "
     "(--refined-reps data sets), the D_inv and N^T singularity scans (--scan-resolution), the batched kinematic "
     "loop (--batched-runs runs) and its agreement with the Drake loop on the same seeds (--agreement-seeds). "
     "Prints a table, or JSON with --json; --out DIR also writes DIR/bench.json. Uses one core; the ratios "
@@ -78,6 +79,8 @@ def run(args) -> int:
         claim_output_folder(args.out, args)
     closed, bare, alone = None, None, None
     cpu = {"closed": math.inf, "bare": math.inf, "alone": math.inf}  # best CPU time of each (the machine may be shared)
+    # compiles (or loads from numba's cache) the fused loop's kernel before anything is timed
+    simulate_closed_loop(cfg.with_overrides([("scenario", "duration", 0.04)]))
     for k in range(args.repeat):
         sys.stderr.write(f"bench: closed loop, run {k + 1}/{args.repeat} ({duration:g} s simulated)\n")
         s = simulate_closed_loop(cfg.with_overrides([("scenario", "duration", duration)])).summary
@@ -179,8 +182,10 @@ def run(args) -> int:
               f"({result['closed_loop_wall_time_s']:.3f} s wall; {result['closed_loop_cpu_real_time_factor']:.1f} in CPU time)")
         print(f"bare plant  ({duration:g} s, step {result['time_step_s'] * 1e3:g} ms): real-time factor "
               f"{result['bare_plant_real_time_factor']:.1f} ({result['bare_plant_wall_time_s']:.3f} s wall)")
-        print(f"per control step: camera {steps['camera_sample_ms']:.3f} ms + estimator {steps['direction_estimate_ms']:.3f} ms "
-              f"+ controller {steps['servo_update_ms']:.3f} ms = {steps['control_step_ms']:.3f} ms; "
+        print(f"per control step: fused {steps['fused_control_step_ms']:.3f} ms; separate systems: camera "
+              f"{steps['camera_sample_ms']:.3f} ms + estimator {steps['direction_estimate_ms']:.3f} ms + controller "
+              f"{steps['servo_update_ms']:.3f} ms = {steps['separate_control_step_ms']:.3f} ms; simulate runs the "
+              f"{'fused' if steps['control_step_fused'] else 'separate'} one ({steps['control_step_ms']:.3f} ms); "
               f"closed-loop overhead over the bare plant {result['closed_loop_overhead_per_control_step_ms']:.3f} ms")
         if result["qp"]:
             q = result["qp"]

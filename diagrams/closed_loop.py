@@ -28,8 +28,9 @@ from pydrake.geometry import Box, MeshcatVisualizer, MeshcatVisualizerParams, Rg
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import MatrixGain
 
-from legvision.diagrams.leg_cameras import LegCameras, add_leg_cameras, camera_kinds, camera_seed
+from legvision.diagrams.leg_cameras import LegCameras, add_leg_cameras, camera_kinds, camera_rate, camera_seed, needs_fusion
 from legvision.diagrams.plant import add_actuated_hexapod
 from legvision.models.camera import observe_legs
 from legvision.models.constrained_servo import ServoLimits
@@ -54,6 +55,7 @@ from legvision.systems.leg_servo_controller import (
     ServoStatus,
     check_leg_selection,
 )
+from legvision.systems.leg_vision_servo import LegVisionServo
 
 # N^T at the goal is called singular below this ratio of its extreme singular values.
 SINGULAR_RCOND = 1e-6
@@ -242,8 +244,48 @@ def show_leg_camera(meshcat, camera, target_W, path: str = "leg_camera", set_vie
     meshcat.SetCameraPose(eye, target_W)
 
 
+def fused_loop_reason(cfg, kinds, path, rate: float, latency: float) -> str | None:
+    """Why this loop needs the separate camera, estimator, desired directions and controller systems, or None when the
+    fused LegVisionServo (systems/leg_vision_servo.py) computes the same samples: one geometric camera without
+    self-occlusions, fusion or faults, sampled on the tick (phase 0), the classic law towards a fixed goal, and no
+    plant step between a tick and the controller's update (the camera period a multiple of the plant step, the latency
+    shorter than a step), so that sampling at the update time sees the state LegCamera sees 1e-5 s after the tick."""
+    c, dt = cfg.camera_settings, cfg.simulation.time_step
+    steps = (1.0 / rate) / dt
+    reasons = (
+        (list(kinds) != ["geometric"], "not one geometric camera"),
+        (needs_fusion(cfg), "camera fusion or faults"),
+        (c.model_occlusions, "the self-occlusion model"),
+        (c.phase_s != 0.0, "a camera phase"),
+        (cfg.controller.law != "classic", f"the {cfg.controller.law} law"),
+        (path is not None, "a trajectory"),
+        (abs(steps - round(steps)) > 1e-9 * steps or latency >= dt,
+         "plant steps between the camera sample and the controller update"),
+    )
+    return next((why for bad, why in reasons if bad), None)
+
+
+def default_fused(cfg, camera: str | None = None) -> bool:
+    """Whether `build_closed_loop(cfg, camera=camera)` (and so `simulate`) runs the fused LegVisionServo."""
+    kinds = camera_kinds(cfg, camera)
+    rate = camera_rate(cfg.camera_settings, kinds[0])
+    start = cfg.start_pose()
+    path = scenario_path(cfg, start, scenario_poses(cfg)[1])
+    return fused_loop_reason(cfg, kinds, path, rate, min(CONTROLLER_LATENCY_S, 0.25 / rate)) is None
+
+
+def pose_and_leg_lengths(hexapod) -> MatrixGain:
+    """The platform's quaternion and position and the six leg lengths (13), selected from the plant state (C++)."""
+    plant = hexapod.plant
+    start = plant.get_body(hexapod.platform_body_index).floating_positions_start()
+    selection = np.zeros((13, plant.num_multibody_states()))
+    selection[np.arange(7), start + np.arange(7)] = 1.0
+    selection[7 + np.arange(6), [j.position_start() for j in hexapod.prismatic_joints]] = 1.0
+    return MatrixGain(selection)
+
+
 def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = None, camera: str | None = None,
-                      meshcat=None, start: Pose | None = None, R_C0C=None) -> ClosedLoopDiagram:
+                      meshcat=None, start: Pose | None = None, R_C0C=None, fused: bool | None = None) -> ClosedLoopDiagram:
     """Plant + actuation + cameras + estimator (or fusion) + desired directions + controller (+ Meshcat), wired.
 
     The servoed legs and joint sensors come from `cfg`; the default context's per-run parameters
@@ -251,6 +293,9 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
     controller uses (default: the true ones), and R_C0C, the camera rotations the fusion uses (default:
     the true ones). `new_run_context` sets them for another run. camera: "geometric"/"rendered" makes
     every camera that kind; None: each camera's camera.kind.
+    fused: None uses the fused LegVisionServo where it computes the same samples (`fused_loop_reason`), the separate
+    systems elsewhere; False always the separate systems; True the fused one or a ConfigError naming why not.
+    Either way the ClosedLoopDiagram has the same logged signals and context setters.
     """
     kinds = camera_kinds(cfg, camera)
     ctrl = cfg.controller
@@ -260,29 +305,45 @@ def build_closed_loop(cfg, goal: Pose | None = None, p_CA: np.ndarray | None = N
     g = cfg.geometry
     goal = scenario_poses(cfg)[1] if goal is None else goal
     p_CA = cfg.p_CA_true if p_CA is None else p_CA
+    path = scenario_path(cfg, start if start is not None else cfg.start_pose(), goal)
+    rate = camera_rate(cfg.camera_settings, kinds[0])
+    latency = min(CONTROLLER_LATENCY_S, 0.25 / rate)
+    reason = fused_loop_reason(cfg, kinds, path, rate, latency) if fused is not False else "not asked for"
+    if fused and reason is not None:
+        raise ConfigError(f"the fused camera and servo system cannot run this loop: {reason}")
     builder = DiagramBuilder()
     hexapod = add_actuated_hexapod(builder, cfg)
-    cameras = add_leg_cameras(builder, hexapod, cfg, camera, start, R_C0C)
-    cam, rendered, rate = cameras.geometric[0], cameras.rendered[0], cameras.rate_hz
-    path = scenario_path(cfg, start if start is not None else cfg.start_pose(), goal)
-    if path is None:
-        desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
+    if reason is None:
+        servo = builder.AddNamedSystem("leg_vision_servo", LegVisionServo(
+            g, cfg.camera, goal, p_CA, ctrl.gain_schedule(), cfg.noise_deg, camera_seed(cfg.seed, 0), legs,
+            use_joint_sensors, rate_hz=rate, latency_s=latency))
+        state = builder.AddNamedSystem("pose_and_leg_lengths", pose_and_leg_lengths(hexapod))
+        builder.Connect(hexapod.plant.get_state_output_port(), state.get_input_port(0))
+        builder.Connect(state.get_output_port(0), servo.GetInputPort("pose_and_leg_lengths"))
+        camera_ports = {name: servo.GetOutputPort(name) for name in ("leg_edges", "leg_visibility", "leg_edges_pixels")}
+        cameras = LegCameras(kinds, [servo], [None], [], servo, rate, camera_ports)
+        desired = controller = cam = servo
+        rendered = None
     else:
-        desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegTrajectory(g, cfg.camera, path))
-    latency = min(CONTROLLER_LATENCY_S, 0.25 / rate)
-    limits = ServoLimits(g.stroke_min, g.stroke_max, ctrl.stroke_margin, cfg.robot.max_leg_speed, 1.0 / rate,
-                         ctrl.min_singularity)
-    controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
-        p_CA, g, ctrl.gain_schedule(), legs, use_joint_sensors, rate_hz=rate, latency_s=latency,
-        law=ctrl.law, limits=limits, qp_solver=ctrl.qp_solver, singularity_measure=ctrl.singularity_measure))
-    builder.Connect(cameras.leg_directions_output, controller.GetInputPort("leg_directions"))
-    builder.Connect(cameras.leg_validity_output, controller.GetInputPort("leg_validity"))
-    builder.Connect(desired.GetOutputPort("desired_leg_directions"), controller.GetInputPort("desired_leg_directions"))
-    if path is not None and cfg.trajectory.feed_forward:
-        builder.Connect(desired.GetOutputPort("desired_leg_direction_rates"),
-                        controller.GetInputPort("desired_leg_direction_rates"))
-    if use_joint_sensors or ctrl.law == "qp":  # the qp law's stroke band needs the encoders
-        builder.Connect(hexapod.leg_lengths_output, controller.GetInputPort("leg_lengths"))
+        cameras = add_leg_cameras(builder, hexapod, cfg, camera, start, R_C0C)
+        cam, rendered = cameras.geometric[0], cameras.rendered[0]
+        if path is None:
+            desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegDirections(g, cfg.camera, goal))
+        else:
+            desired = builder.AddNamedSystem("desired_leg_directions", DesiredLegTrajectory(g, cfg.camera, path))
+        limits = ServoLimits(g.stroke_min, g.stroke_max, ctrl.stroke_margin, cfg.robot.max_leg_speed, 1.0 / rate,
+                             ctrl.min_singularity)
+        controller = builder.AddNamedSystem("leg_servo_controller", LegServoController(
+            p_CA, g, ctrl.gain_schedule(), legs, use_joint_sensors, rate_hz=rate, latency_s=latency,
+            law=ctrl.law, limits=limits, qp_solver=ctrl.qp_solver, singularity_measure=ctrl.singularity_measure))
+        builder.Connect(cameras.leg_directions_output, controller.GetInputPort("leg_directions"))
+        builder.Connect(cameras.leg_validity_output, controller.GetInputPort("leg_validity"))
+        builder.Connect(desired.GetOutputPort("desired_leg_directions"), controller.GetInputPort("desired_leg_directions"))
+        if path is not None and cfg.trajectory.feed_forward:
+            builder.Connect(desired.GetOutputPort("desired_leg_direction_rates"),
+                            controller.GetInputPort("desired_leg_direction_rates"))
+        if use_joint_sensors or ctrl.law == "qp":  # the qp law's stroke band needs the encoders
+            builder.Connect(hexapod.leg_lengths_output, controller.GetInputPort("leg_lengths"))
     builder.Connect(controller.GetOutputPort("leg_velocity_command"), hexapod.command_input)
     visualizer = None
     if meshcat is not None:

@@ -20,7 +20,7 @@ from legvision.models.measurement import LegEdgeMeasurement
 from legvision.models.noise import NoiseStream
 
 
-def _check_noise(noise_deg: float, seed: int) -> None:
+def check_noise(noise_deg: float, seed: int) -> None:
     if not (np.isfinite(noise_deg) and noise_deg >= 0):
         raise ConfigError(f"camera noise must be a non-negative angle in degrees, got {noise_deg}")
     if seed != int(seed) or not 0 <= seed < 2**53:
@@ -56,7 +56,7 @@ class LegCamera(LeafSystem):
     def __init__(self, geometry: HexapodGeometry, camera: CameraModel, noise_deg: float,
                  rate_hz: float, seed: int, platform_body_index, phase_s: float = 1e-5):
         super().__init__()
-        _check_noise(noise_deg, seed)
+        check_noise(noise_deg, seed)
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise ConfigError(f"camera rate must be positive, got {rate_hz} Hz")
         self._camera = camera
@@ -91,7 +91,7 @@ class LegCamera(LeafSystem):
 
     def set_noise(self, context, noise_deg: float, seed: int) -> None:
         """Set this run's noise amplitude (deg) and seed in `context` (this system's own context)."""
-        _check_noise(noise_deg, seed)
+        check_noise(noise_deg, seed)
         context.get_mutable_numeric_parameter(self._noise_index).SetFromVector([float(noise_deg), float(seed)])
 
     def noise(self, context) -> tuple[float, int]:

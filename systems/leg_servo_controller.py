@@ -60,7 +60,7 @@ def check_leg_selection(legs) -> tuple[int, ...]:
     return legs
 
 
-def _gain_vector(gain) -> np.ndarray:
+def gain_vector(gain) -> np.ndarray:
     """A GainSchedule (or a number: constant lambda) as the controller's `gain` parameter (5)."""
     g = gain if isinstance(gain, GainSchedule) else GainSchedule(float(gain))
     v = np.array([g.gain, float(g.adaptive), g.gain_zero, g.gain_inf, g.slope_zero], dtype=float)
@@ -69,11 +69,11 @@ def _gain_vector(gain) -> np.ndarray:
     return v
 
 
-def _gain_schedule(v: np.ndarray) -> GainSchedule:
+def gain_schedule(v: np.ndarray) -> GainSchedule:
     return GainSchedule(float(v[0]), bool(v[1] > 0.5), float(v[2]), float(v[3]), float(v[4]))
 
 
-def _p_CA_vector(p_CA) -> np.ndarray:
+def p_CA_vector(p_CA) -> np.ndarray:
     v = np.array(p_CA, dtype=float).reshape(18)
     if not np.all(np.isfinite(v)):
         raise ConfigError("p_CA_estimate must be six finite points")
@@ -189,8 +189,8 @@ class LegServoController(LeafSystem):
                  law: str = "classic", limits: ServoLimits | None = None, qp_solver: str = "osqp",
                  singularity_measure: str = "N"):
         super().__init__()
-        self._p_CA_index = self.DeclareNumericParameter(BasicVector(_p_CA_vector(p_CA_estimate)))
-        self._gain_index = self.DeclareNumericParameter(BasicVector(_gain_vector(gain)))
+        self._p_CA_index = self.DeclareNumericParameter(BasicVector(p_CA_vector(p_CA_estimate)))
+        self._gain_index = self.DeclareNumericParameter(BasicVector(gain_vector(gain)))
         self._selected = np.zeros(6, dtype=bool)
         self._selected[list(check_leg_selection(legs))] = True
         self._use_joint_sensors = bool(use_joint_sensors)
@@ -226,17 +226,17 @@ class LegServoController(LeafSystem):
 
     def set_p_CA_estimate(self, context, p_CA_estimate) -> None:
         """Set this run's ^cA_i estimate (6, 3) in `context` (this system's own context)."""
-        context.get_mutable_numeric_parameter(self._p_CA_index).SetFromVector(_p_CA_vector(p_CA_estimate))
+        context.get_mutable_numeric_parameter(self._p_CA_index).SetFromVector(p_CA_vector(p_CA_estimate))
 
     def set_gain(self, context, gain) -> None:
         """Set this run's gain schedule (a GainSchedule or a number) in `context`."""
-        context.get_mutable_numeric_parameter(self._gain_index).SetFromVector(_gain_vector(gain))
+        context.get_mutable_numeric_parameter(self._gain_index).SetFromVector(gain_vector(gain))
 
     def p_CA_estimate(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._p_CA_index).get_value().reshape(6, 3).copy()
 
     def gain(self, context) -> GainSchedule:
-        return _gain_schedule(context.get_numeric_parameter(self._gain_index).get_value())
+        return gain_schedule(context.get_numeric_parameter(self._gain_index).get_value())
 
     def _update(self, context, discrete_state):
         u = self._directions_port.Eval(context).reshape(6, 3)
