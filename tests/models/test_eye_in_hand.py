@@ -60,3 +60,22 @@ def test_platform_camera_looks_down_with_a_right_handed_frame():
     X_EC = platform_camera_pose([0.0, 0.0, 0.25])
     np.testing.assert_allclose(X_EC.R @ [0, 0, 1], [0, 0, -1])
     assert np.linalg.det(X_EC.R) == pytest.approx(1.0)
+
+
+def test_default_platform_camera_is_on_the_platform_axis_and_sees_the_six_legs():
+    # [platform_camera] defaults: on z_E above E, looking down. At the (level, centred) home pose its image plane
+    # is parallel to the base plane, where projection is affine: the image of the centroid of the A_i (the base centre,
+    # on the camera's optical axis) is the centroid of their images, the principal point.
+    from legvision.models.camera import observe_legs
+    from legvision.models.config import load_config
+    from legvision.models.eye_in_hand import platform_camera_model
+
+    cfg = load_config(None)
+    g, X = cfg.geometry, cfg.geometry.home_pose()
+    np.testing.assert_allclose(g.p_WA.mean(axis=0), 0.0, atol=1e-15)  # the base centre is the world origin
+    np.testing.assert_allclose(X.p[:2], 0.0, atol=1e-15)
+    X_EC = platform_camera_pose(cfg.platform_camera.offset)
+    camera = platform_camera_model(cfg.camera, cfg.platform_camera.focal_px, X @ X_EC)
+    pixels = camera.project(camera.X_CW.apply(g.p_WA))
+    np.testing.assert_allclose(pixels.mean(axis=0), [camera.cx, camera.cy], atol=1e-9)
+    assert observe_legs(g, camera, X, model_occlusions=False).visible.all()

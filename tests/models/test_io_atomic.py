@@ -28,3 +28,10 @@ def test_written_file_has_normal_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_a_missing_nested_folder_is_created(tmp_path):
+    target = tmp_path / "campaign" / "run 3" / "summary.json"
+    io.write_json_atomic(target, {"run": 3})
+    assert target.read_text() == io.to_json_text({"run": 3})
+    assert sorted(p.name for p in target.parent.iterdir()) == ["summary.json"]  # no temporary left beside it

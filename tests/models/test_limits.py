@@ -24,3 +24,12 @@ def test_available_memory_is_positive_and_at_most_the_physical_memory():
 
     physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     assert 0 < limits.available_memory_bytes() <= physical
+
+
+def test_mem_available_is_read_in_kibibytes(monkeypatch):
+    # /proc/meminfo gives its sizes in kB meaning 1024 bytes (proc(5): "kibibytes").
+    import io
+
+    meminfo = "MemTotal:       16318412 kB\nMemFree:          1234567 kB\nMemAvailable:    2048 kB\nBuffers:  1 kB\n"
+    monkeypatch.setattr(limits, "open", lambda *args, **kwargs: io.StringIO(meminfo), raising=False)
+    assert limits.available_memory_bytes() == 2 * 2**20

@@ -195,3 +195,17 @@ def test_visible_fractions_match_the_rendered_label_image(cfg):
     assert partial >= 4  # the cases do contain occlusions
     print(f"geometric vs rendered visible fraction: {len(diffs)} edges, mean |diff| {diffs.mean():.3f}, max {diffs.max():.3f}")
     assert diffs.max() < 0.15 and diffs.mean() < 0.03
+
+
+def test_edge_samples_are_the_midpoints_of_equal_parts_of_the_projected_tube_edge(cfg):
+    # S samples of the edge generator from A + R h^e to A + R h^e + TUBE_LENGTH u: the centres of S equal parts of its
+    # image, half a step from either end (so that no sample sits on the tube's end caps).
+    obs = observe_legs(cfg.geometry, cfg.camera, cfg.goal_pose())
+    S, R = 16, cfg.geometry.leg_radius
+    pts = edge_sample_points(obs.p_CA, obs.u_C, obs.edges, R, S)
+    start = obs.p_CA[:, None, :] + R * obs.edges
+    end = start + TUBE_LENGTH * obs.u_C[:, None, :]
+    px0, px1 = cfg.camera.project(start), cfg.camera.project(end)
+    sigma = (np.arange(S) + 0.5) / S
+    expected = px0[:, :, None, :] + sigma[:, None] * (px1 - px0)[:, :, None, :]
+    np.testing.assert_allclose(cfg.camera.project(pts), expected, rtol=0, atol=1e-9)
