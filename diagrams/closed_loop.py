@@ -20,6 +20,7 @@ FrameGrabber each and the MultiCameraLegFusion in place of the estimator; the co
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -408,6 +409,23 @@ def divergence(geometry, pose: Pose, q: np.ndarray, violation: float) -> str | N
     return None
 
 
+def sound_state_test(geometry):
+    """A fast test (scalars) that a sampled state is none of `divergence`'s cases, with margins: fn(pose, q, violation)
+    -> True when sound; when False, `divergence` decides (and names the cause)."""
+    q_low, q_high = geometry.stroke_min - 0.5 * DIVERGED_STROKE_M, geometry.stroke_max + 0.5 * DIVERGED_STROKE_M
+    reach = 0.999 * (geometry.stroke_max + float(np.max(np.linalg.norm(geometry.p_WA, axis=1))) + float(
+        np.max(np.linalg.norm(geometry.p_EB, axis=1))))
+
+    def sound(pose: Pose, q: np.ndarray, violation: float) -> bool:
+        x, y, z = (float(v) for v in pose.p)
+        # a sum of finite numbers is finite (the state's numbers are far below overflow)
+        finite = math.isfinite(x + y + z + float(pose.R.sum()) + float(q.sum()) + violation)
+        return (finite and violation <= 0.5 * DIVERGED_CONSTRAINT_M and q_low <= float(q.min())
+                and float(q.max()) <= q_high and z > 0.0 and math.sqrt(x * x + y * y + z * z) <= reach)
+
+    return sound
+
+
 @dataclass
 class ClosedLoopRun:
     """What `run_and_log` recorded: one row per camera sample, and the timings."""
@@ -439,10 +457,15 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
     for rendered in loop.cameras.rendered if loop.cameras is not None else [loop.rendered]:
         if rendered is not None:
             rendered.initialize(context, start)
-    port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in loop.logged.items()}
+    # The pixel lines are a function of the logged edges (LegCamera.edges_to_pixels): computed after the run, so the
+    # Python between two samples stays small (it slows the plant's next steps, docs/performance.md).
+    after = {name: port for name, port in loop.logged.items()
+             if name.startswith("leg_edges_pixels") and hasattr(port.get_system(), "edges_to_pixels")}
+    sampled = {name: port for name, port in loop.logged.items() if name not in after}
+    port_contexts = {name: port.get_system().GetMyContextFromRoot(context) for name, port in sampled.items()}
     period = 1.0 / loop.rate_hz
     n = int(np.floor(duration / period + 1e-9)) + 1
-    rows = {name: np.empty((n, port.size())) for name, port in loop.logged.items()}
+    rows = {name: np.empty((n, port.size())) for name, port in sampled.items()}
     rows["constraint_violation"], rows["actuation_tracking_error"] = np.empty(n), np.empty(n)
     times, poses = period * np.arange(n), []
     recording = loop.visualizer is not None and record_html
@@ -451,6 +474,7 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
     loop_start = time.perf_counter()
     simulator.Initialize()
     wall, cpu, diverged = 0.0, 0.0, None
+    sound = sound_state_test(hexapod.geometry)
     bar = progress_bar(n, "simulate", progress, unit="sample")
     for k in range(n):
         start_cpu = time.process_time()  # before the wall clock: process_time itself is not the simulation's time
@@ -459,18 +483,23 @@ def run_and_log(loop: ClosedLoopDiagram, start: Pose, duration: float, progress:
         simulator.AdvanceTo(times[k] + 2 * loop.latency_s)
         wall += time.perf_counter() - start_wall
         cpu += time.process_time() - start_cpu
-        for name, port in loop.logged.items():
+        for name, port in sampled.items():
             rows[name][k] = port.Eval(port_contexts[name])
         poses.append(hexapod.platform_pose(context))
-        rows["constraint_violation"][k] = hexapod.constraint_violation(context)
+        rows["constraint_violation"][k] = hexapod.constraint_violation(context, poses[-1])
         rows["actuation_tracking_error"][k] = np.max(np.abs(hexapod.actuation.target(context) - rows["leg_lengths"][k]))
-        diverged = divergence(hexapod.geometry, poses[-1], rows["leg_lengths"][k], rows["constraint_violation"][k])
+        if not sound(poses[-1], rows["leg_lengths"][k], rows["constraint_violation"][k]):
+            diverged = divergence(hexapod.geometry, poses[-1], rows["leg_lengths"][k], rows["constraint_violation"][k])
         if diverged is not None:
             n = k + 1
             times, rows = times[:n], {name: v[:n] for name, v in rows.items()}
             break
         bar.update()
     bar.close()
+    for name, port in after.items():
+        suffix = name[len("leg_edges_pixels"):]
+        edges, visibility = rows[f"leg_edges{suffix}"], rows[f"leg_visibility{suffix}"]
+        rows[name] = np.array([port.get_system().edges_to_pixels(e, v) for e, v in zip(edges, visibility)]).reshape(n, -1)
     total_wall = time.perf_counter() - loop_start
     html = None
     if recording:

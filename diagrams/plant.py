@@ -140,10 +140,11 @@ class ActuatedHexapod:
         context = self.plant.GetMyContextFromRoot(root_context)
         return np.array([j.get_translation(context) for j in self.prismatic_joints])
 
-    def constraint_violation(self, root_context) -> float:
-        """max_i ||piston tip - B_i|| (m): how far the six ball constraints are from closed."""
+    def constraint_violation(self, root_context, X_WE: Pose | None = None) -> float:
+        """max_i ||piston tip - B_i|| (m): how far the six ball constraints are from closed (X_WE: the platform pose of
+        `root_context` if already read)."""
         context = self.plant.GetMyContextFromRoot(root_context)
-        X_WE = self.platform_pose(root_context)
+        X_WE = self.platform_pose(root_context) if X_WE is None else X_WE
         p_WB = X_WE.apply(self.geometry.p_EB)
         tips = np.array([self.plant.EvalBodyPoseInWorld(context, b).translation() for b in self.pistons])
         return float(np.max(np.linalg.norm(tips - p_WB, axis=1)))

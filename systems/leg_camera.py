@@ -27,6 +27,17 @@ def check_noise(noise_deg: float, seed: int) -> None:
         raise ConfigError(f"camera seed must be an integer in [0, 2^53), got {seed}")
 
 
+def pixel_lines(camera: CameraModel, edges: np.ndarray, visibility: np.ndarray) -> np.ndarray:
+    """`leg_edges_pixels` (36): the held edges (36) of the visible legs (visibility 6) as pixel lines
+    (models.camera.CameraModel.line_to_pixels), zeros elsewhere."""
+    edges = np.asarray(edges).reshape(6, 2, 3)
+    seen = np.asarray(visibility) > 0.5
+    pixels = np.zeros((6, 2, 3))
+    if seen.any():
+        pixels[seen] = camera.line_to_pixels(edges[seen].reshape(-1, 3)).reshape(-1, 2, 3)
+    return pixels.reshape(36)
+
+
 class LegCamera(LeafSystem):
     """Samples the two edge lines of each leg cylinder (eq. 15-16) at `rate_hz`, with noise.
 
@@ -99,14 +110,14 @@ class LegCamera(LeafSystem):
         noise_deg, seed = context.get_numeric_parameter(self._noise_index).get_value()
         return float(noise_deg), int(seed)
 
+    def edges_to_pixels(self, edges: np.ndarray, visibility: np.ndarray) -> np.ndarray:
+        """`leg_edges_pixels` (36) of held `leg_edges` (36) and `leg_visibility` (6) (`pixel_lines`)."""
+        return pixel_lines(self._camera, edges, visibility)
+
     def _calc_pixels(self, context, output):
-        """The held edges as pixel lines (models.camera.CameraModel.line_to_pixels), on demand."""
-        edges = context.get_discrete_state(self._edges_index).get_value().reshape(6, 2, 3)
-        seen = context.get_discrete_state(self._visibility_index).get_value() > 0.5
-        pixels = np.zeros((6, 2, 3))
-        if seen.any():
-            pixels[seen] = self._camera.line_to_pixels(edges[seen].reshape(-1, 3)).reshape(-1, 2, 3)
-        output.SetFromVector(pixels.reshape(36))
+        """The held edges as pixel lines, on demand."""
+        output.SetFromVector(self.edges_to_pixels(context.get_discrete_state(self._edges_index).get_value(),
+                                                  context.get_discrete_state(self._visibility_index).get_value()))
 
     def _calc_stream(self, context, value):
         value.set_value(NoiseStream(self.noise(context)[1]))

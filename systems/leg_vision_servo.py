@@ -45,7 +45,7 @@ from legvision.models.leg_vision_kernel import (
 from legvision.models.noise import NoiseStream
 from legvision.models.pose import Pose
 from legvision.systems.desired_leg_directions import desired_leg_directions
-from legvision.systems.leg_camera import check_noise
+from legvision.systems.leg_camera import check_noise, pixel_lines
 from legvision.systems.leg_servo_controller import check_leg_selection, gain_schedule, gain_vector, p_CA_vector
 
 # The input: the platform's quaternion (w, x, y, z) and position in W, then the six leg lengths (diagrams/closed_loop).
@@ -53,6 +53,7 @@ POSE_AND_LEG_LENGTHS = 13
 _ERRORS = {LINE_THROUGH_CENTRE: "a line passes through the reference point: its h_dir is undefined",
            CENTRE_INSIDE_CYLINDER: "the optical centre lies inside a leg cylinder"}
 _NO_DRAWS = (np.zeros((12, 3)), np.zeros(12))
+_NOISE = N_SERVO  # (noise_deg, seed) follow the kernel's servo parameter
 
 
 class LegVisionServo(LeafSystem):
@@ -88,15 +89,16 @@ class LegVisionServo(LeafSystem):
         servoed = np.zeros(6, dtype=bool)
         servoed[list(check_leg_selection(legs))] = True
         self._constants = pack_constants(geometry, camera, servoed, use_joint_sensors, MIN_AXIS_DISTANCE_FACTOR)
-        self._noise_index = self.DeclareNumericParameter(BasicVector([float(noise_deg), float(seed)]))
-        servo = np.empty(N_SERVO)
-        servo[P_CA:P_CA + 18] = p_CA_vector(p_CA_estimate)
-        servo[GAIN:GAIN + 5] = gain_vector(gain)
-        servo[U_D:U_D + 18] = self.directions_at(goal).reshape(18)
-        self._servo_index = self.DeclareNumericParameter(BasicVector(servo))
-        self._stream = self.DeclareCacheEntry(
+        # One parameter (one read a sample): the servo's (^cA_i, gain schedule, u_di; the kernel's layout), then the noise.
+        values = np.empty(N_SERVO + 2)
+        values[P_CA:P_CA + 18] = p_CA_vector(p_CA_estimate)
+        values[GAIN:GAIN + 5] = gain_vector(gain)
+        values[U_D:U_D + 18] = self.directions_at(goal).reshape(18)
+        values[_NOISE:] = float(noise_deg), float(seed)
+        self._servo_index = self.DeclareNumericParameter(BasicVector(values))
+        self._stream = self.DeclareCacheEntry(  # the seed's stream; recomputed (the same draws) when a parameter changes
             "noise_stream", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_stream),
-            prerequisites_of_calc={self.numeric_parameter_ticket(NumericParameterIndex(self._noise_index))})
+            prerequisites_of_calc={self.numeric_parameter_ticket(NumericParameterIndex(self._servo_index))})
         self._input = self.DeclareVectorInputPort("pose_and_leg_lengths", POSE_AND_LEG_LENGTHS)
         # The state, in control_sample's argument order after `sample`; then the index of the next camera sample.
         sizes = (("leg_edges", 36), ("leg_visibility", 6), ("leg_directions", 18), ("leg_validity", 6),
@@ -125,10 +127,10 @@ class LegVisionServo(LeafSystem):
     def set_noise(self, context, noise_deg: float, seed: int) -> None:
         """Set this run's noise amplitude (deg) and seed in `context` (this system's own context)."""
         check_noise(noise_deg, seed)
-        context.get_mutable_numeric_parameter(self._noise_index).SetFromVector([float(noise_deg), float(seed)])
+        self._set_servo(context, _NOISE, np.array([float(noise_deg), float(seed)]))
 
     def noise(self, context) -> tuple[float, int]:
-        noise_deg, seed = context.get_numeric_parameter(self._noise_index).get_value()
+        noise_deg, seed = context.get_numeric_parameter(self._servo_index).get_value()[_NOISE:]
         return float(noise_deg), int(seed)
 
     def directions_at(self, X_WE_goal: Pose) -> np.ndarray:
@@ -163,18 +165,17 @@ class LegVisionServo(LeafSystem):
     def _calc_stream(self, context, value):
         value.set_value(NoiseStream(self.noise(context)[1]))
 
-    def _calc_pixels(self, context, output):
-        """The held edges as pixel lines (models.camera.CameraModel.line_to_pixels), as LegCamera computes them."""
-        edges = context.get_discrete_state(self._edges_index).get_value().reshape(6, 2, 3)
-        seen = context.get_discrete_state(self._visibility_index).get_value() > 0.5
-        pixels = np.zeros((6, 2, 3))
-        if seen.any():
-            pixels[seen] = self._camera.line_to_pixels(edges[seen].reshape(-1, 3)).reshape(-1, 2, 3)
-        output.SetFromVector(pixels.reshape(36))
+    def edges_to_pixels(self, edges: np.ndarray, visibility: np.ndarray) -> np.ndarray:
+        """`leg_edges_pixels` (36) of held `leg_edges` (36) and `leg_visibility` (6): LegCamera.edges_to_pixels."""
+        return pixel_lines(self._camera, edges, visibility)
 
-    def _draws(self, context, k: int):
-        noise_deg = context.get_numeric_parameter(self._noise_index).GetAtIndex(0)
-        amplitude = math.radians(noise_deg)  # np.deg2rad's product
+    def _calc_pixels(self, context, output):
+        output.SetFromVector(self.edges_to_pixels(context.get_discrete_state(self._edges_index).get_value(),
+                                                  context.get_discrete_state(self._visibility_index).get_value()))
+
+    def _draws(self, context, k: int, values=None):
+        values = context.get_numeric_parameter(self._servo_index).get_value() if values is None else values
+        amplitude = math.radians(values[_NOISE])  # np.deg2rad's product
         return amplitude, (self._stream.Eval(context).draws(k) if amplitude != 0.0 else _NO_DRAWS)
 
     def _initialize(self, context, discrete):
@@ -198,9 +199,9 @@ class LegVisionServo(LeafSystem):
     def _sample(self, context, discrete, sample: bool):
         next_k = discrete.get_mutable_value(self._next_index)
         k = int(next_k[0])
-        amplitude, (axes, uniforms) = self._draws(context, k) if sample else (0.0, _NO_DRAWS)
-        code = control_sample(self._input.Eval(context), self._constants, amplitude, axes, uniforms,
-                              context.get_numeric_parameter(self._servo_index).get_value(), sample,
+        values = context.get_numeric_parameter(self._servo_index).get_value()
+        amplitude, (axes, uniforms) = self._draws(context, k, values) if sample else (0.0, _NO_DRAWS)
+        code = control_sample(self._input.Eval(context), self._constants, amplitude, axes, uniforms, values, sample,
                               *(discrete.get_mutable_value(i) for i in self._groups))
         if code != OK:
             raise VisibilityError(_ERRORS[code])

@@ -34,6 +34,19 @@ def test_fused_loop_logs_the_separate_systems_signals(short_cfg, noise_deg, seed
         assert np.abs(exact.signals["leg_edges"] - b.signals["leg_edges"]).max() > 1e-5
 
 
+def test_logged_pixel_lines_are_those_the_port_gives(short_cfg):
+    """run_and_log computes leg_edges_pixels from the logged edges after the run: the port's value at the last sample."""
+    cfg = short_cfg.with_overrides(["noise.amplitude_deg=0.05"])
+    start = scenario_poses(cfg)[0]
+    for loop in (build_closed_loop(cfg), build_closed_loop(cfg, fused=False)):
+        context = new_run_context(loop, cfg)
+        run = run_and_log(loop, start, 0.3, context=context)
+        port = loop.logged["leg_edges_pixels"]
+        want = port.Eval(port.get_system().GetMyContextFromRoot(context))
+        assert np.array_equal(run.signals["leg_edges_pixels"][-1], want) and np.abs(want).max() > 1.0
+        assert run.signals["leg_edges_pixels"].shape == (len(run.times), 36)
+
+
 def test_one_fused_loop_serves_runs_with_other_parameters(short_cfg):
     """new_run_context sets the goal, ^cA_i, gain and noise of the fused system as of the separate ones."""
     loop, separate = build_closed_loop(short_cfg), build_closed_loop(short_cfg, fused=False)
