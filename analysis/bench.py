@@ -12,12 +12,6 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from legvision.diagrams.closed_loop import scenario_poses
-from legvision.diagrams.plant import add_actuated_hexapod
-from legvision.diagrams.rendered_camera import add_rendered_leg_camera
-from legvision.models.camera import observe_legs
-from legvision.models.hexapod import forward_kinematics, inverse_kinematics
-from legvision.models.pose import Pose
 from legvision.analysis.batched_loop import simulate_batched_loop
 from legvision.analysis.calibration import (
     crlb_refined,
@@ -34,8 +28,12 @@ from legvision.analysis.image_noise import timing_ms
 from legvision.analysis.singularity import camera_leg_directions, camera_leg_map, d_inv_gram, pose_grid, scan_measures
 from legvision.analysis.stability import default_box
 from legvision.diagrams.bare_plant import run_bare_plant, run_plant_only
-from legvision.diagrams.closed_loop import default_fused, simulate_closed_loop
-from legvision.models.pose import pose_between
+from legvision.diagrams.closed_loop import default_fused, scenario_poses, simulate_closed_loop
+from legvision.diagrams.plant import add_actuated_hexapod
+from legvision.diagrams.rendered_camera import add_rendered_leg_camera
+from legvision.models.camera import observe_legs
+from legvision.models.hexapod import forward_kinematics, inverse_kinematics
+from legvision.models.pose import Pose, pose_between
 from legvision.models.so3 import angle_between, rotation_angle_between, rotation_from_rotvec, rotvec_from_rotation
 from legvision.systems.desired_leg_directions import desired_leg_directions
 from legvision.systems.leg_camera import LegCamera

@@ -31,7 +31,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from legvision.diagrams.leg_cameras import LegCameras, add_leg_cameras, camera_kinds, camera_rate, camera_seed, needs_fusion
+from legvision.diagrams.leg_cameras import (
+    LegCameras,
+    add_leg_cameras,
+    camera_kinds,
+    camera_rate,
+    camera_seed,
+    needs_fusion,
+)
 from legvision.diagrams.plant import add_actuated_hexapod
 from legvision.models.camera import observe_legs
 from legvision.models.constrained_servo import ServoLimits

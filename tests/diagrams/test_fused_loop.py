@@ -3,7 +3,13 @@ desired directions and controller systems: the same logged signals on the same s
 import numpy as np
 import pytest
 
-from legvision.diagrams.closed_loop import build_closed_loop, new_run_context, run_and_log, scenario_poses, simulate_closed_loop
+from legvision.diagrams.closed_loop import (
+    build_closed_loop,
+    new_run_context,
+    run_and_log,
+    scenario_poses,
+    simulate_closed_loop,
+)
 from legvision.models.config import load_config
 from legvision.models.errors import ConfigError
 from legvision.systems.leg_vision_servo import LegVisionServo

@@ -35,13 +35,14 @@ def random_poses(cfg, rng, n):
         yield Pose(rotation_from_rotvec(rng.normal(size=3) * 0.15) @ X.R, X.p + rng.normal(size=3) * 0.03)
 
 
-def pose_q(X: Pose, q=np.zeros(6), scale: float = 1.0) -> np.ndarray:
+def pose_q(X: Pose, q=None, scale: float = 1.0) -> np.ndarray:
     """The kernel's input: the quaternion of X.R (times `scale`: Drake's quaternion need not be unit), position, q."""
     quat = RotationMatrix(X.R).ToQuaternion()
-    return np.concatenate([scale * np.array([quat.w(), quat.x(), quat.y(), quat.z()]), X.p, q])
+    return np.concatenate([scale * np.array([quat.w(), quat.x(), quat.y(), quat.z()]), X.p, np.zeros(6) if q is None else q])
 
 
-def constants(cfg, camera=None, servoed=np.ones(6, bool), use_q=True):
+def constants(cfg, camera=None, servoed=None, use_q=True):
+    servoed = np.ones(6, bool) if servoed is None else servoed
     return kernel.pack_constants(cfg.geometry, camera or cfg.camera, servoed, use_q, MIN_AXIS_DISTANCE_FACTOR)
 
 
