@@ -51,30 +51,34 @@ def _tangent(v: np.ndarray) -> np.ndarray:
 
 
 def _edges(P: np.ndarray, u: np.ndarray, radius: float) -> np.ndarray:
-    """The two edge normals (2, 3) of a bar of `radius` whose axis passes through P with direction u (eq. 15-16)."""
+    """The two edge normals (..., 2, 3) of bars of `radius` whose axes pass through P with directions u (eq. 15-16)."""
     uu, h_dir, h = plucker_from_point_direction(P, u)
-    return np.stack(cylinder_edges(uu, h_dir, h, radius))
+    return np.stack(cylinder_edges(uu, h_dir, h, radius), axis=-2)
 
 
 def bar_centre_information(P_C: np.ndarray, u_C: np.ndarray, radius: float) -> np.ndarray:
-    """Fisher information (3, 3) on a bar's joint centre P from one image of it (module docstring), unit noise."""
+    """Fisher information (..., 3, 3) on bars' joint centres P from one image of each (module docstring), unit noise;
+    P_C, u_C (..., 3), every bar in one numpy pass."""
+    P_C, u_C = np.asarray(P_C, float), np.asarray(u_C, float)
     e0 = _edges(P_C, u_C, radius)
-    basis = _tangent(e0)  # (2 edges, 2, 3)
-    T = _tangent(u_C)
-    steps = [(np.eye(3)[i], np.zeros(3)) for i in range(3)] + [(np.zeros(3), T[i]) for i in range(2)]
-    J = np.empty((4, 5))
+    basis = _tangent(e0)  # (..., 2 edges, 2, 3)
+    T = _tangent(u_C)  # (..., 2, 3)
+    zero = np.zeros_like(P_C)
+    steps = [(np.broadcast_to(np.eye(3)[i], P_C.shape), zero) for i in range(3)] + [(zero, T[..., i, :]) for i in range(2)]
+    J = np.empty(P_C.shape[:-1] + (4, 5))
     for col, (dP, du) in enumerate(steps):
         d = (_edges(P_C + _STEP * dP, u_C + _STEP * du, radius) - _edges(P_C - _STEP * dP, u_C - _STEP * du, radius)) / (2 * _STEP)
-        J[:, col] = np.einsum("eij,ej->ei", basis, d).reshape(4)
-    JP, Ju = J[:, :3], J[:, 3:]
-    info = JP.T @ JP - JP.T @ Ju @ np.linalg.solve(Ju.T @ Ju, Ju.T @ JP)
-    return 0.5 * (info + info.T)
+        J[..., col] = np.einsum("...eij,...ej->...ei", basis, d).reshape(P_C.shape[:-1] + (4,))
+    JP, Ju = J[..., :3], J[..., 3:]
+    JPt = np.swapaxes(JP, -1, -2)
+    info = JPt @ JP - JPt @ Ju @ np.linalg.solve(np.swapaxes(Ju, -1, -2) @ Ju, np.swapaxes(Ju, -1, -2) @ JP)
+    return 0.5 * (info + np.swapaxes(info, -1, -2))
 
 
 def pose_information(start_C: np.ndarray, end_C: np.ndarray, radius: float) -> np.ndarray:
     """(n_candidates, m_bars, 3, 3): the information on each bar's joint centre (its start) in each candidate pose."""
     start_C, end_C = np.asarray(start_C, float), np.asarray(end_C, float)
-    return np.array([[bar_centre_information(s, e - s, radius) for s, e in zip(sk, ek)] for sk, ek in zip(start_C, end_C)])
+    return bar_centre_information(start_C, end_C - start_C, radius)
 
 
 def choose_poses(design: PoseDesign, count: int, start_C: np.ndarray, end_C: np.ndarray, radius: float, rng) -> list[int]:

@@ -16,6 +16,7 @@ import numpy as np
 from legvision.analysis import leg_calibration as lc
 from legvision.analysis.identifiability import I4_COUNTS, check_plan
 from legvision.analysis.mechanism_design import PoseDesign, choose_poses
+from legvision.analysis.mechanism_location_design import LocationDesign, choose_locations
 from legvision.analysis.mechanism_images import DEFAULT_DISTORTION, SUPERSAMPLE, RenderedBars, checkerboard_intrinsics
 from legvision.analysis.mechanism_identification import LocationObservations, identify_i4, identify_spatial
 from legvision.analysis.mechanism_joint_axes import end_effector_joint_axis, universal_joint_axes
@@ -233,6 +234,39 @@ def candidate_poses(sim: Simulation, alpha: int, leg: int, q_lock: float, count:
                            f"from location {alpha + 1}; ask for fewer --candidates than {count}")
 
 
+def designed_locations(sim: Simulation, design: LocationDesign, q_positions: dict, seed: int) -> tuple[Simulation, dict]:
+    """`sim` with its camera locations chosen by `design` (analysis/mechanism_location_design.py) around its first
+    one, and the design's report; q_positions[leg]: step 1's lock positions. Its own random stream ([seed, 2005])."""
+    if len(set(sim.observed)) != 1:
+        raise CalibrationError("designed camera locations need every location to see the same legs (this plan gives "
+                               f"them {[[j + 1 for j in legs] for legs in sim.observed]})")
+
+    def draw_locked(leg, q_lock, count, rng):
+        out = []
+        for _ in range(count):
+            try:
+                p_BB = sim.platform.points(locked_configurations(sim, leg, q_lock, 1, rng)[0])
+                out.append(sim.mechanism.bars(sim.mechanism.actuator_positions(p_BB), p_BB))
+            except KinematicsError:
+                continue
+        return out
+
+    def draw_poses(count, rng):
+        out = []
+        for _ in range(count):
+            p_BB = sim.platform.points(sim.platform.sample(rng))
+            try:
+                out.append(sim.mechanism.bars(sim.mechanism.actuator_positions(p_BB), p_BB))
+            except KinematicsError:
+                continue
+        return out
+
+    legs = sim.observed[0]
+    cameras, report = choose_locations(design, sim.cameras, legs, sim.mechanism.bar_radius, draw_locked, draw_poses,
+                                       q_positions, sim.amplitude_rad, np.random.default_rng([seed, 2005]))
+    return replace(sim, cameras=cameras), report
+
+
 def centre_error_rms_mm(sim: Simulation) -> float:
     """RMS distance (mm) of step 1's bar joint centres (eq. 4) from the true ones."""
     return 1e3 * float(np.sqrt(np.mean(np.square(sim.centre_errors))))
@@ -285,7 +319,8 @@ def hexaglide_plan(count: int) -> tuple[tuple[int, ...], ...]:
 def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
            truth: I4Parameters = TABLE_II_IDENTIFIED, a_priori: I4Parameters = TABLE_II_A_PRIORI, progress=None,
            camera: str = "geometric", distortion=DEFAULT_DISTORTION, intrinsics: Intrinsics | None = None, checkerboard_views: int = 12,
-           render_supersample: int = SUPERSAMPLE, pose_design: PoseDesign | None = None, record=None) -> dict:
+           render_supersample: int = SUPERSAMPLE, pose_design: PoseDesign | None = None, record=None,
+           location_design: LocationDesign | None = None) -> dict:
     """Section V: truth = Table II identified values, model = a-priori values; steps 1-4; displacement evaluation.
 
     camera="rendered": the lines come from rendered images through a lens of plumb-bob `distortion`, tracked with
@@ -298,6 +333,13 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
     rng = np.random.default_rng(seed)
     platform = I4Plate(truth)
     cameras = i4_cameras(camera_locations, truth.H)
+    location_report = {}
+    if location_design is not None:
+        mech = i4_mechanism(truth)
+        q_nominal = mech.actuator_positions(platform.points(platform.nominal))
+        plain = Simulation(mech, platform, cameras, observed, noise_rad)
+        plain, report = designed_locations(plain, location_design, {j: [q_nominal[j]] for j in range(4)}, seed)
+        cameras, location_report = plain.cameras, {"location_design": report}
     images, image_info = rendered_images(camera, cameras, distortion, intrinsics, checkerboard_views, seed, i4_mechanism(truth).bar_radius,
                                          render_supersample, progress)
     sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images, pose_design, record=record)
@@ -326,6 +368,7 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
         "displacement_gap_std_mm_before": 1e3 * float(gaps_before.std(ddof=1)),
         "displacement_gap_std_mm_after": 1e3 * float(gaps_after.std(ddof=1)),
         "displacement_pairs": int(len(gaps_after)),
+        **location_report,
         **image_info,
         **({"bar_edge_error_deg_mean": float(np.mean(images.edge_errors_deg)), "bar_edge_error_deg_p95": float(np.percentile(images.edge_errors_deg, 95)),
             "bar_edge_error_deg_max": float(np.max(images.edge_errors_deg)),
@@ -370,13 +413,13 @@ def displacement_gaps(truth: I4Parameters, model: I4Parameters, configs: list, r
 # ---------------------------------------------------------------- the Hexaglide-like experiment
 
 def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
     """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22).
 
     `observed` (one leg tuple per camera location) overrides the default plan hexaglide_plan(camera_locations)."""
     observed = hexaglide_plan(camera_locations) if observed is None else observed
     return run_spatial("hexaglide", hexaglide_like(), Pose(np.eye(3), [0.0, 0.0, 0.5]), hexaglide_cameras, observed, STAGE2_STROKE,
-                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record)
+                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record, location_design=location_design)
 
 
 def delta_cameras(count: int) -> tuple[CameraModel, ...]:
@@ -413,7 +456,7 @@ def observe_locations(sim, observed, q_nominal, stroke, images_per_locked_actuat
 def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, stroke: float, noise_rad: float, seed: int,
                 images_per_locked_actuator: int = 5, pose_set_size: int = 20, angle_spread: float = 0.15, position_spread: float = 0.10,
                 universal: bool = False, progress=None, pose_design: PoseDesign | None = None, record=None, v_EB_design: np.ndarray | None = None,
-                universal_axes_design: tuple | None = None) -> dict:
+                universal_axes_design: tuple | None = None, location_design: LocationDesign | None = None) -> dict:
     """The general four steps (Table I) on a spatial mechanism with a rigid end-effector; eq. (20), (22) for the poses.
 
     design_and_points = (a-priori Mechanism, p_EB); the truth is it perturbed by a few mm and mrad. cameras(count) gives
@@ -445,6 +488,11 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
         platform = RigidPlatform(p_EB_truth, nominal, position_spread=position_spread, angle_spread=angle_spread)
     sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
+    location_report = {}
+    if location_design is not None:
+        sim, report = designed_locations(sim, location_design, {j: [q_nominal[j] - stroke / 2, q_nominal[j] + stroke / 2]
+                                                                for j in sim.observed[0]}, seed)
+        location_report = {"location_design": report}
     prior_B, prior_EB, X_oB_prior, X_oE_prior = in_intrinsic_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_intrinsic_frames(truth, p_EB_truth)
     configs = [platform.sample(rng) for _ in range(pose_set_size)]
@@ -493,6 +541,7 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
         "joint_centre_error_rms_mm": centre_error_rms_mm(sim),
         "pose_error_max_mm": 1e3 * float(pe[:, 0].max()),
         "pose_error_max_mrad": 1e3 * float(pe[:, 1].max()),
+        **location_report,
     }
 
 
@@ -503,27 +552,27 @@ def axis_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def run_revolute_hexaglide(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                           observed=None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+                           observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
     """The Hexaglide-like mechanism with a revolute joint at A_1 (eq. 5) and one at B_4 (IV-D 2), models/mechanism_joints.py."""
     mech, p_EB, v_EB = hexaglide_with_revolute_joints()
     observed = hexaglide_plan(camera_locations) if observed is None else observed
     return run_spatial(mech.name, (mech, p_EB), HOME, hexaglide_cameras, observed, STAGE2_STROKE, noise_rad, seed, images_per_locked_actuator,
-                       pose_set_size, progress=progress, pose_design=pose_design, record=record, v_EB_design=v_EB)
+                       pose_set_size, progress=progress, pose_design=pose_design, record=record, location_design=location_design, v_EB_design=v_EB)
 
 
 def run_universal_delta(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                        observed=None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+                        observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
     """The 3-PUU Delta-like mechanism with universal joints at A_j and B_j whose axes act on the kinematics
     (models/mechanism_joints.delta_with_universal_joints); the axes from Section IV-D 3."""
     mech, p_EB, axes = delta_with_universal_joints()
     observed = tuple((0, 1, 2) for _ in range(camera_locations)) if observed is None else observed
     return run_spatial(mech.name, (mech, p_EB), Pose(np.eye(3), np.zeros(3)), delta_cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
                        images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15, progress=progress,
-                       pose_design=pose_design, record=record, universal_axes_design=axes)
+                       pose_design=pose_design, record=record, location_design=location_design, universal_axes_design=axes)
 
 
 def run_translational(name: str, noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5,
-                      pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+                      pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
     """The Delta-like or Orthoglide-like mechanism (models/mechanism_translational.py): the platform only translates
     (+- 0.15 m for the Delta, +- 0.08 m for the Orthoglide), every location sees the three legs unless `observed` says otherwise."""
     design = linear_delta() if name == "delta" else orthoglide_like()
@@ -531,7 +580,7 @@ def run_translational(name: str, noise_rad: float, seed: int, camera_locations: 
     cameras = delta_cameras if name == "delta" else orthoglide_cameras
     return run_spatial(name, design, Pose(np.eye(3), np.zeros(3)), cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
                        images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15 if name == "delta" else 0.08,
-                       universal=True, progress=progress, pose_design=pose_design, record=record)
+                       universal=True, progress=progress, pose_design=pose_design, record=record, location_design=location_design)
 
 
 def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
@@ -637,30 +686,35 @@ def planar_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
 
 
 def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, images_per_locked_actuator: int = 5,
-        pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, **i4_images) -> dict:
+        pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None,
+        location_design: LocationDesign | None = None, **i4_images) -> dict:
     """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan. record: called with
     each view as it is made (analysis.mechanism_recording.MechanismRecorder).
 
-    i4_images: run_i4's camera, distortion, intrinsics, checkerboard_views (the I4 only)."""
+    i4_images: run_i4's camera, distortion, intrinsics, checkerboard_views (the I4 only). location_design: the camera
+    locations chosen by the CRLB (analysis/mechanism_location_design.py) instead of the mechanism's fixed ones."""
     if camera_locations < 1:
         raise CalibrationError(f"--camera-locations must be at least 1, got {camera_locations}")
     if mechanism == "i4":
         if observed is not None:
             raise CalibrationError("the I4 plan is fixed: every camera location sees the four legs (Section V-C)")
         return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record,
-                      **i4_images)
+                      location_design=location_design, **i4_images)
     if mechanism == "hexaglide":
         return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                             pose_design=pose_design, record=record)
+                             pose_design=pose_design, record=record, location_design=location_design)
     if mechanism == "hexaglide-revolute":
         return run_revolute_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                                      pose_design=pose_design, record=record)
+                                      pose_design=pose_design, record=record, location_design=location_design)
     if mechanism == "delta-universal":
         return run_universal_delta(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                                   pose_design=pose_design, record=record)
+                                   pose_design=pose_design, record=record, location_design=location_design)
     if mechanism in ("delta", "orthoglide"):
         return run_translational(mechanism, noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                                 pose_design=pose_design, record=record)
+                                 pose_design=pose_design, record=record, location_design=location_design)
+    if mechanism == "planar" and location_design is not None:
+        raise CalibrationError("designed camera locations are built for the spatial mechanisms (the planar one's cameras "
+                               "look down on its plane)")
     if mechanism == "planar":
         return run_planar(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
                           pose_design=pose_design, record=record)

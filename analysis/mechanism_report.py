@@ -25,6 +25,19 @@ def _images(result: dict) -> list[str]:
     ]
 
 
+def _locations(result: dict) -> list[str]:
+    """The designed-locations line of the header (empty for the mechanism's own locations)."""
+    d = result.get("location_design")
+    if d is None:
+        return []
+    pred = d["predicted_joint_centre_rms_mm"]
+    pred_default = d["predicted_joint_centre_rms_mm_default_locations"]
+    bound = "" if pred is None else (f"; the CRLB's joint-centre RMS {pred:.3f} mm against {pred_default:.3f} mm at the "
+                                     "mechanism's own locations")
+    return [f"- camera locations chosen {d['criterion']} among {d['usable_candidates']} usable of {d['candidates']} candidates "
+            f"(candidates {d['chosen_candidates']}, at {[[round(x, 3) for x in p] for p in d['positions_m']]} m){bound}"]
+
+
 def _header(result: dict) -> list[str]:
     return [
         f"# Leg-observation calibration of the {result['mechanism']} (Renaud et al. 2005, Table I)",
@@ -35,6 +48,8 @@ def _header(result: dict) -> list[str]:
         "",
         f"- joint centres, RMS of the eq. (4) residuals: {result['joint_centre_rms_mm']:.3f} mm (paper: about 1 mm)",
         f"- largest parameter error: {result['max_parameter_error_mm']:.4f} mm",
+        f"- step 1's joint centres against the truth: {result['joint_centre_error_rms_mm']:.3f} mm RMS",
+        *_locations(result),
         *_images(result),
     ]
 

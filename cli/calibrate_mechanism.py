@@ -55,6 +55,11 @@ def add_arguments(p):
                         "random choices, over --curve-seeds seeds, and print (with --out: write design_curve.json) the accuracy")
     p.add_argument("--curve-seeds", type=int, default=5, metavar="S", help="--design-curve: seeds seed..seed+S-1 (default 5)")
     # -- end designed poses --
+    p.add_argument("--design-locations", default=None, metavar="CRITERION",
+                   help="choose the --camera-locations camera locations by the CRLB of step 1's joint centres: a-optimal, "
+                        "d-optimal, or random among 45 candidates around the mechanism's own first location (which are "
+                        "candidates too); spatial mechanisms whose locations all see every leg "
+                        "(analysis/mechanism_location_design.py)")
     p.add_argument("--json", action="store_true", help="print the result JSON on stdout")
     p.add_argument("--out", metavar="DIR", help="write DIR/result.json and DIR/report.md")
     # --- recordings (docs/recordings.md)
@@ -152,6 +157,13 @@ def run(args) -> int:
         if args.poses is not None:
             args.images_per_actuator = args.poses
     # -- end designed poses --
+    location_design = None
+    if args.design_locations is not None:
+        from legvision.analysis.mechanism_location_design import check_location_design
+
+        if args.design_curve is not None:
+            raise CalibrationError("--design-locations runs one calibration: not with --design-curve")
+        location_design = check_location_design(args.design_locations, args.camera_locations or DEFAULT_LOCATIONS.get(args.mechanism, 1))
     default_noise = 0.0 if rendered else DEFAULT_NOISE_DEG
     noise_deg = default_noise if args.noise_deg is None else args.noise_deg
     if not np.isfinite(noise_deg) or noise_deg < 0:
@@ -192,7 +204,7 @@ def run(args) -> int:
         return 0
 
     result = run_experiment(args.mechanism, np.deg2rad(noise_deg), seed, locations, args.images_per_actuator, args.pose_set, observed, progress,
-                            pose_design=pose_design, record=record, **rendered)
+                            pose_design=pose_design, record=record, location_design=location_design, **rendered)
     result = {"noise_deg": noise_deg, "seed": seed, "camera_locations": locations, "images_per_locked_actuator": args.images_per_actuator,
               "pose_set_size": args.pose_set, **({"design": args.design, "candidates": args.candidates} if pose_design else {}), **result}
     if args.out:
@@ -222,8 +234,9 @@ def run_input(args, cfg) -> int:
     from legvision.models.io import to_json_text, write_json_atomic
     from legvision.models.progress import progress_callback
 
-    if args.record or args.legs or args.camera_locations is not None:
-        raise ConfigError("--input reads the plan from the recording: not with --record, --legs or --camera-locations")
+    if args.record or args.legs or args.camera_locations is not None or args.design_locations is not None:
+        raise ConfigError("--input reads the plan from the recording: not with --record, --legs, --camera-locations or "
+                          "--design-locations")
     if args.mechanism not in MECHANISMS:
         raise ConfigError(f"unknown mechanism '{args.mechanism}' (choose from {', '.join(MECHANISMS)})")
     if args.out:
