@@ -3,18 +3,20 @@
 Section VI of the 2005 paper leaves "the optimal choice of poses and camera locations" open;
 analysis/mechanism_design.py chooses the poses, this module the locations. While an actuator is locked, each bar's
 joint centre P is a fixed point of the base; one image of the bar from location c informs P through
-mechanism_design.bar_centre_information, I_C (3 x 3, in C), which in the base frame W is
+mechanism_design.bar_centre_information, I_C (3 x 3, in C), in the base frame W
     I_W = R_WC I_C R_WC^T,
-and the images of the same centre from several locations add (steps 2-4 carry every location's estimate into one
-frame). The candidates are cameras around the mechanism's default first location: the same intrinsics, the
+summed over the location's images. Step 1 estimates the centres at each location on its own (eq. 4 in that
+camera's frame), so a set of locations is worth the sum of its locations' own criteria: a-optimal
+sum_c sum_centres trace I_c^-1 (the CRLB's mean squared joint-centre error of each location's estimates), d-optimal
+-sum_c sum_centres log det I_c (analysis/calibration_design.criterion_value); the best `count` locations are the
+`count` best single ones. The candidates are cameras around the mechanism's first location: its intrinsics, the
 position turned about the point of the optical axis nearest the bars (azimuth about the image's up direction,
-elevation about the horizontal) and moved nearer or farther, each looking at that point. A candidate is usable
-when it sees every observed bar in every sampled locked pose and every sampled pose of the end-effector's workspace
-with a margin of VISIBILITY_MARGIN of the image (the experiment draws its own step-1 poses and pose set from the same
-distributions). Among the usable ones, `count` locations are chosen by
-analysis/calibration_design.optimal_design (the mechanism's own locations are candidates too, and usable) (a-optimal: sum over the centres of trace I^-1, d-optimal:
--sum log det I; greedy then exchange) or at random. The design is computed from the simulated mechanism, as the
-pose design is (the experimenter's nominal model).
+elevation about the horizontal) and moved nearer or farther, each looking at that point; the mechanism's own
+locations are candidates too. A candidate is usable when it sees every observed bar in every sampled locked pose
+and every sampled workspace pose within a margin of VISIBILITY_MARGIN of the image (the experiment draws its own
+step-1 poses and pose set from the same distributions); the mechanism's own locations are always usable. `random`
+draws `count` usable candidates. The design is computed from the simulated mechanism, as the pose design is (the
+experimenter's nominal model).
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from legvision.analysis.calibration_design import check_design_request, optimal_design
+from legvision.analysis.calibration_design import check_design_request, criterion_value
 from legvision.analysis.mechanism_design import MIN_POSES, bar_centre_information
 from legvision.models.camera import CameraModel, look_at, segments_visible
 from legvision.models.errors import CalibrationError
@@ -33,8 +35,8 @@ LOCATION_CRITERIA = ("a-optimal", "d-optimal", "random")
 DISTANCE_FACTORS = (0.8, 1.0, 1.25)
 AZIMUTHS_DEG = (-60.0, -30.0, 0.0, 30.0, 60.0)
 ELEVATIONS_DEG = (-20.0, 0.0, 20.0)
-DESIGN_IMAGES = 12  # sampled locked poses per actuator position behind each candidate's information
-DESIGN_POSES = 30  # sampled workspace poses a usable candidate must see whole
+DESIGN_IMAGES = 16  # sampled locked poses per actuator position behind each candidate's information
+DESIGN_POSES = 60  # sampled workspace poses a usable candidate must see whole
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,7 @@ def candidate_cameras(default: CameraModel, target_W: np.ndarray) -> tuple[Camer
     return tuple(cams)
 
 
-VISIBILITY_MARGIN = 0.05  # of the image size on each side: the experiment's own draws are not those of the design
+VISIBILITY_MARGIN = 0.1  # of the image size on each side: the experiment's own draws are not those of the design
 
 
 def _sees(cam: CameraModel, legs, radius: float, start: np.ndarray, end: np.ndarray, margin: float = 0.0) -> bool:
@@ -118,8 +120,9 @@ def location_information(cameras, legs, radius: float, locked_bars: dict, pose_b
 
 
 def predicted_rms_mm(info: np.ndarray, amplitude_rad: float) -> float | None:
-    """The CRLB's RMS joint-centre error (mm) from the summed information (n_centres, 3, 3) at the Section VI-A
-    noise amplitude (a / 3 per tangent component, as mechanism_design.predicted_centre_rms); None without noise."""
+    """The CRLB's RMS joint-centre error (mm) of the estimates with information (..., n_centres, 3, 3), e.g. one per
+    location, at the Section VI-A noise amplitude (a / 3 per tangent component, as
+    mechanism_design.predicted_centre_rms); None without noise."""
     if not amplitude_rad > 0:
         return None
     cov = np.linalg.inv(info / (amplitude_rad / 3.0) ** 2)
@@ -146,10 +149,11 @@ def choose_locations(design: LocationDesign, defaults, legs, radius: float, draw
     if design.criterion == "random":
         chosen = [int(k) for k in rng.choice(ok, count, replace=False)]
     else:
-        chosen = [int(ok[k]) for k in optimal_design(info[ok], count, design.criterion)]
+        values = criterion_value(info[ok], design.criterion)
+        chosen = [int(ok[k]) for k in np.argsort(values, kind="stable")[:count]]
     report = {"criterion": design.criterion, "candidates": len(candidates), "usable_candidates": int(len(ok)),
               "chosen_candidates": chosen,
               "positions_m": [[float(x) for x in candidates[k].X_WC.p] for k in chosen],
-              "predicted_joint_centre_rms_mm": predicted_rms_mm(info[chosen].sum(axis=0), amplitude_rad),
-              "predicted_joint_centre_rms_mm_default_locations": predicted_rms_mm(info[:count].sum(axis=0), amplitude_rad)}
+              "predicted_joint_centre_rms_mm": predicted_rms_mm(info[chosen], amplitude_rad),
+              "predicted_joint_centre_rms_mm_default_locations": predicted_rms_mm(info[:count], amplitude_rad)}
     return tuple(candidates[k] for k in chosen), report

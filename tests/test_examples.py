@@ -90,3 +90,13 @@ def test_06_mechanism_2005():
     after = number_after(out, "mm before ->")
     assert after < before / 5
     assert number_after(out, "largest parameter error") < 8.0  # mm (measured 4.06, quick mode), a-priori errors of 84 mm
+
+
+def test_07_camera_locations():
+    """The a-optimal location's CRLB is never above the mechanism's own (a candidate too), and every row ran."""
+    out = run_example("07_camera_locations.py")
+    rows = {m.group(1): [float(v) for v in m.groups()[1:]]
+            for m in re.finditer(r"\| (own|a-optimal|d-optimal|random) \| ([0-9.]+) \| ([0-9.]+) \| ([0-9.]+) \|", out)}
+    assert set(rows) == {"own", "a-optimal", "d-optimal", "random"}, out
+    assert rows["a-optimal"][2] <= rows["own"][2] and rows["a-optimal"][2] <= rows["random"][2]
+    assert all(0 < r[0] < 5 for r in rows.values())  # mm: the Delta's joint centres at 0.0007 deg (measured 0.7-1.0)

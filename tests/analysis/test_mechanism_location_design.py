@@ -7,6 +7,8 @@ from legvision.analysis.mechanism_design import _edges, _tangent, bar_centre_inf
 from legvision.analysis.mechanism_experiment import delta_cameras, run
 from legvision.analysis.mechanism_location_design import (
     AZIMUTHS_DEG,
+    DESIGN_IMAGES,
+    DESIGN_POSES,
     DISTANCE_FACTORS,
     ELEVATIONS_DEG,
     LocationDesign,
@@ -92,8 +94,8 @@ def test_the_a_optimal_location_is_the_best_usable_candidate_by_exhaustive_searc
     result, c = delta_design
     d = result["location_design"]
     rng = np.random.default_rng([0, 2005])  # the design's own stream: the same draws again
-    locked = {(j, i): c["draw_locked"](j, q, 12, rng) for j in c["legs"] for i, q in enumerate(c["q_positions"][j])}
-    poses = c["draw_poses"](30, rng)
+    locked = {(j, i): c["draw_locked"](j, q, DESIGN_IMAGES, rng) for j in c["legs"] for i, q in enumerate(c["q_positions"][j])}
+    poses = c["draw_poses"](DESIGN_POSES, rng)
     bars = np.concatenate([s.reshape(-1, 3) for group in locked.values() for s, _ in group])
     candidates = tuple(c["defaults"]) + candidate_cameras(c["defaults"][0], aim_point(c["defaults"][0], bars))
     info, usable = location_information(candidates, c["legs"], c["radius"], locked, poses)
