@@ -33,7 +33,7 @@ def number_after(text: str, label: str) -> float:
 
 def test_every_example_is_tested_and_listed():
     scripts = sorted(p.name for p in EXAMPLES.glob("[0-9][0-9]_*.py"))
-    assert len(scripts) == 6
+    assert len(scripts) == 7
     readme = (EXAMPLES / "README.md").read_text()
     source = Path(__file__).read_text()
     for name in scripts:
