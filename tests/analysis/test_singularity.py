@@ -219,3 +219,17 @@ def test_scan_gram_matrices_are_those_of_eq_13_and_29(cfg, legs):
     N_T = stacked_N_T(u_C, np.broadcast_to(p_CA, u_C.shape), q, u_C, legs)
     want = np.swapaxes(N_T, 1, 2) @ N_T
     np.testing.assert_allclose(sg.n_gram_at_convergence(u_C, p_CA, q, legs), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_scan_reports_the_time_spent_per_measure_within_the_wall_time_of_the_call(cfg):
+    import time
+
+    X = cfg.geometry.home_pose()
+    n = 200
+    R, p = np.broadcast_to(X.R, (n, 3, 3)), X.p + np.linspace(-0.02, 0.02, n)[:, None] * [1.0, 0.0, 1.0]
+    start = time.perf_counter()
+    _, _, seconds = sg.scan_measures(cfg.geometry, cfg.camera, R, p, chunk=50)  # four chunks
+    wall = time.perf_counter() - start
+    assert set(seconds) == set(sg.MEASURES)
+    assert all(s >= 0.0 for s in seconds.values())
+    assert sum(seconds.values()) <= wall
