@@ -1,7 +1,10 @@
 """The extremal configurations of Section VI-C: all 2^6 corners of the stroke box, one leg moving at a time."""
 import numpy as np
 
-from legvision.models.calibration_problem import assemble, extremal_leg_lengths
+import pytest
+
+from legvision.models.calibration_problem import assemble, check_leg_observability, extremal_leg_lengths
+from legvision.models.errors import CalibrationError
 from legvision.models.hexapod import inverse_kinematics
 
 
@@ -24,3 +27,26 @@ def test_assembled_corners_have_their_leg_lengths_with_the_platform_above_the_ba
         X = assemble(g, q)
         np.testing.assert_allclose(inverse_kinematics(g, X)[0], q, atol=1e-9)
         assert X.p[2] > 0.2, label
+
+
+def test_two_configurations_with_distinct_directions_are_enough_for_eq_39():
+    # Eq. (39): the edge normals of a leg seen in configurations j satisfy h^e . A_i = -R; two configurations give four
+    # normals, orthogonal to two distinct directions u_1, u_2, which span R^3. One configuration (two normals) does not.
+    rng = np.random.default_rng(5)
+    u = rng.normal(size=(2, 6, 3))
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    helper = np.cross(u, [0.0, 0.0, 1.0])
+    t1 = helper / np.linalg.norm(helper, axis=-1, keepdims=True)
+    t2 = np.cross(u, t1)
+    edges = np.stack([0.6 * t1 + 0.8 * t2, 0.6 * t1 - 0.8 * t2], axis=2)  # (2, 6, 2, 3), both orthogonal to u
+    check_leg_observability(edges, np.ones((2, 6), bool))
+    with pytest.raises(CalibrationError, match="leg 0"):
+        check_leg_observability(edges[:1], np.ones((1, 6), bool))
+    seen = np.ones((2, 6), bool)
+    seen[1, 3] = False  # leg 3 seen once
+    with pytest.raises(CalibrationError, match="leg 3: seen in 1 configuration"):
+        check_leg_observability(edges, seen)
+    same = edges.copy()
+    same[1] = edges[0]  # the same directions twice: rank 2
+    with pytest.raises(CalibrationError, match="leg 0"):
+        check_leg_observability(same, np.ones((2, 6), bool))

@@ -16,3 +16,12 @@ def test_the_stroke_ends_are_inside_and_the_first_leg_outside_is_named(cfg):
     q[3] = g.stroke_max
     with pytest.raises(KinematicsError, match="leg 4 length"):
         forward_kinematics(g, q)
+
+
+def test_the_stroke_is_the_closed_interval_widened_by_tol(cfg):
+    g = cfg.geometry
+    for tol in (0.0, 1e-6):
+        assert within_stroke(g, np.full(6, g.stroke_max + tol), tol=tol)  # both ends included
+        assert within_stroke(g, np.full(6, g.stroke_min - tol), tol=tol)
+        assert not within_stroke(g, np.full(6, g.stroke_max + tol + 1e-7), tol=tol)
+        assert not within_stroke(g, np.full(6, g.stroke_min - tol - 1e-7), tol=tol)

@@ -95,3 +95,15 @@ def test_degenerate_cylinder_is_refused():
     u, hd, h = plucker_from_point_direction(np.array([0.01, 0, 0.0]), np.array([0, 1.0, 0]))
     with pytest.raises(VisibilityError):
         cylinder_edges(u, hd, h, 0.02)
+
+
+def test_plucker_coordinates_do_not_depend_on_the_length_of_the_direction(rng):
+    # Eq. (4) takes the line's direction: u and 2.5 u (or a segment B - A, as the bar tracker passes) are the same line.
+    p, u = random_lines(rng, 10)
+    scale = rng.uniform(0.1, 3.0, size=(10, 1))
+    u1, h1, s1 = plucker_from_point_direction(p, u)
+    u2, h2, s2 = plucker_from_point_direction(p, scale * u)
+    np.testing.assert_allclose(u2, u1, atol=1e-15)
+    np.testing.assert_allclose(h2, h1, atol=1e-14)
+    np.testing.assert_allclose(s2, s1, atol=1e-15)
+    np.testing.assert_allclose(s1, np.linalg.norm(np.cross(p, u), axis=1), atol=1e-15)  # h = |p x u| for a unit u

@@ -62,3 +62,26 @@ def test_noisy_edges_follow_the_stream_as_measure_leg_edges_follows_its_generato
             want = measure_leg_edges(cfg.geometry, camera, X, amplitude, generator)
             assert np.array_equal(visible, want.visible)
             np.testing.assert_allclose(edges, want.edges, rtol=0, atol=1e-15)
+
+
+def test_a_leg_whose_axis_passes_near_the_optical_centre_is_measured_iff_beyond_the_threshold(cfg):
+    # A camera behind A_0, looking along leg 0, its optical centre h off the leg's axis: the axis distance of the
+    # segment A_0 -> B_0 is h, the leg is measured iff h > MIN_AXIS_DISTANCE_FACTOR R (as segments_visible decides).
+    from legvision.models.camera import MIN_AXIS_DISTANCE_FACTOR, look_at, segments_visible
+    from legvision.models.hexapod import inverse_kinematics
+
+    g, X = cfg.geometry, cfg.geometry.home_pose()
+    _, u_W = inverse_kinematics(g, X)
+    u, A = u_W[0], g.p_WA[0]
+    n = unit(np.cross(u, [0.0, 0.0, 1.0]))
+    limit = MIN_AXIS_DISTANCE_FACTOR * g.leg_radius
+    for factor, expected in ((0.99, False), (1.01, True), (1.5, True)):
+        offset = factor * limit * n
+        camera = dataclasses.replace(cfg.camera, X_WC=look_at(A - 0.3 * u + offset, A + 0.5 * u + offset))
+        edges, visible = LegEdgeMeasurement(g, camera).measure(X.R, X.p, 0.0)
+        p_CA, p_CB = camera.X_CW.apply(A), camera.X_CW.apply(X.apply(g.p_EB[0]))
+        np.testing.assert_allclose(np.linalg.norm(np.cross(p_CA, p_CB - p_CA)) / np.linalg.norm(p_CB - p_CA),
+                                   factor * limit, rtol=1e-9)
+        assert segments_visible(camera, p_CA[None], p_CB[None], g.leg_radius)[0] == expected
+        assert visible[0] == expected
+        assert np.array_equal(visible, measure_leg_edges(g, camera, X, 0.0, None).visible)

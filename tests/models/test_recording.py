@@ -166,3 +166,15 @@ def test_folder_without_a_joint_column_or_intrinsics(cfg, rng, tmp_path):
     (path / "intrinsics.json").write_text(json.dumps(data))
     with pytest.raises(RecordingError, match="intrinsics.json: not an intrinsics file"):
         open_recording(path, cfg.recording)
+
+
+@pytest.mark.parametrize("field, value", [("fx", 0.0), ("fy", 0.0), ("fx", -500.0), ("width", 0), ("height", 0)])
+def test_intrinsics_with_a_zero_or_negative_focal_or_size_are_refused(field, value):
+    data = INTRINSICS.as_dict()
+    Intrinsics.from_dict(data, "camera.json")  # the valid file loads
+    if field in ("fx", "fy"):
+        data["camera_matrix"][0 if field == "fx" else 1][0 if field == "fx" else 1] = value
+    else:
+        data[f"image_{field}"] = value
+    with pytest.raises(RecordingError, match="camera.json: invalid intrinsics"):
+        Intrinsics.from_dict(data, "camera.json")

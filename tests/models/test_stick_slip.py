@@ -31,3 +31,16 @@ def test_rest_at_the_goal_and_at_a_stop_are_not_sticking():
     # The same leg away from the stops is stuck: the setpoint moves, the leg does not.
     s = stick_slip(t, q, 0.42 + 10 * STUCK_M * np.arange(10)[:, None] * np.ones(6), legs=[1], stroke=STROKE)
     assert s["stick_intervals"] == 1 and s["stuck_time_s"] == 9 / 15.0
+
+
+def test_a_setpoint_moving_exactly_moved_factor_times_the_threshold_counts():
+    # "its position setpoint moves by MOVED_FACTOR x STUCK_M or more": the bound itself is included. Dyadic values,
+    # so that the differences are exact: stuck_m = 2^-17 m, the setpoint steps MOVED_FACTOR x stuck_m (or just less).
+    from legvision.models.stick_slip import MOVED_FACTOR
+
+    stuck_m, t = 2.0**-17, np.arange(5) / 15.0
+    q = np.full((5, 6), 0.375)
+    for step, stuck in ((MOVED_FACTOR * stuck_m, 4), (MOVED_FACTOR * stuck_m - 2.0**-30, 0)):
+        setpoint = 0.375 + step * np.arange(5)[:, None] * np.ones(6)
+        s = stick_slip(t, q, setpoint, legs=[0], stroke=STROKE, stuck_m=stuck_m)
+        assert (s["stick_intervals"], s["stuck_time_s"] * 15.0) == (min(stuck, 1), stuck)
