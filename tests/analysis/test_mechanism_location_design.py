@@ -122,3 +122,55 @@ def test_bad_location_designs_are_refused_in_one_line(args, message, capsys, tmp
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_candidate_grid_is_the_documented_one():
+    """docs/calibrate_mechanism.md: azimuths -60, -30, 0, 30, 60 deg about the image's up direction and elevations
+    -20, 0, 20 deg, measured here from the candidates' positions (not from the module's constants)."""
+    cam = delta_cameras(1)[0]
+    target = aim_point(cam, np.array([[0.0, 0.0, 0.22]]))
+    up = -cam.X_WC.R[:, 1]
+    v0 = cam.X_WC.p - target
+    horizontal = np.cross(up, v0) / np.linalg.norm(np.cross(up, v0))
+    azimuths, elevations = set(), set()
+    for c in candidate_cameras(cam, target):
+        v = c.X_WC.p - target
+        v = v / np.linalg.norm(v)
+        # elevation: the angle turned about `horizontal` first; azimuth: then about `up`
+        elevation = np.degrees(np.arcsin(np.clip(v @ up / 1.0, -1, 1)) - np.arcsin(np.clip(v0 @ up / np.linalg.norm(v0), -1, 1)))
+        flat, flat0 = v - (v @ up) * up, v0 - (v0 @ up) * up
+        azimuth = np.degrees(np.arctan2(np.cross(flat0, flat) @ up, flat0 @ flat))
+        azimuths.add(round(float(azimuth)))
+        elevations.add(round(float(elevation)))
+    assert azimuths == {-60, -30, 0, 30, 60}
+    assert elevations == {-20, 0, 20}
+    assert abs(horizontal @ up) < 1e-12
+
+
+def _bar_seen_by(cam, offset=(0.0, 0.0, 0.0)):
+    """One bar (1 leg, 1 bar) 0.2 m long near the Delta's target, moved by `offset` (m) in W."""
+    P = np.array([0.05, -0.02, 0.12]) + np.asarray(offset)
+    u = np.array([0.3, 0.2, 0.93]) / np.linalg.norm([0.3, 0.2, 0.93])
+    return P.reshape(1, 1, 3), (P + 0.2 * u).reshape(1, 1, 3)
+
+
+def test_a_candidate_is_usable_only_if_it_sees_two_locked_poses_and_every_one():
+    cam = delta_cameras(1)[0]
+    seen = _bar_seen_by(cam)
+    away = _bar_seen_by(cam, offset=(0.0, 0.0, 50.0))  # far out of the image
+    usable = lambda poses: bool(location_information((cam,), (0,), 0.01, {(0, 0): poses})[1][0])  # noqa: E731
+    assert usable([seen, seen])
+    assert not usable([seen])  # eq. (4) needs two orientations
+    assert not usable([seen, seen, away])  # the experiment would draw it and lose the bar
+    assert not bool(location_information((cam,), (0,), 0.01, {(0, 0): [seen, seen]}, pose_bars=[away])[1][0])
+
+
+def test_the_predicted_rms_is_the_bound_of_a_known_information():
+    """One centre with information k I (unit noise): covariance (a/3)^2 / k I, RMS sqrt(3/k) a/3; two estimates with
+    k and 4k: sqrt(mean(3/k, 3/(4k))) a/3."""
+    a, k = np.deg2rad(0.01), 1e8
+    one = predicted_rms_mm(k * np.eye(3)[None], a)
+    assert one == pytest.approx(1e3 * np.sqrt(3 / k) * a / 3, rel=1e-12)
+    two = predicted_rms_mm(np.stack([k * np.eye(3)[None], 4 * k * np.eye(3)[None]]), a)
+    assert two == pytest.approx(1e3 * np.sqrt((3 / k + 3 / (4 * k)) / 2) * a / 3, rel=1e-12)
+    assert predicted_rms_mm(k * np.eye(3)[None], 0.0) is None
