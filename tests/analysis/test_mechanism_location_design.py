@@ -158,7 +158,7 @@ def test_a_candidate_is_usable_only_if_it_sees_two_locked_poses_and_every_one():
     cam = delta_cameras(1)[0]
     seen = _bar_seen_by(cam)
     away = _bar_seen_by(cam, offset=(0.0, 0.0, 50.0))  # far out of the image
-    usable = lambda poses: bool(location_information((cam,), (0,), 0.01, {(0, 0): poses})[1][0])  # noqa: E731
+    usable = lambda poses: bool(location_information((cam,), (0,), 0.01, {(0, 0): poses})[1][0])
     assert usable([seen, seen])
     assert not usable([seen])  # eq. (4) needs two orientations
     assert not usable([seen, seen, away])  # the experiment would draw it and lose the bar
