@@ -23,12 +23,13 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.math import RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex, ValueProducer
 
 from legvision.models.camera import MIN_AXIS_DISTANCE_FACTOR, CameraModel
 from legvision.models.errors import ConfigError, VisibilityError
 from legvision.models.gain import GainSchedule
-from legvision.models.hexapod import HexapodGeometry
+from legvision.models.hexapod import HexapodGeometry, inverse_kinematics
 from legvision.models.leg_vision_kernel import (
     CENTRE_INSIDE_CYLINDER,
     GAIN,
@@ -122,6 +123,21 @@ class LegVisionServo(LeafSystem):
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, latency_s, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._step)
+        self._sizes = [size for _, size in sizes]
+        self._load_kernel(values)
+
+    def _load_kernel(self, servo: np.ndarray) -> None:
+        """One sample at the home pose, results dropped: numba compiles the kernel (first call in a fresh tree, a few
+        seconds) or loads it from its cache (~0.5 s in a new process) here rather than inside the first simulated step,
+        where it would count as simulation time (summary.json's wall_time_s)."""
+        X = self._geometry.home_pose()
+        q, _ = inverse_kinematics(self._geometry, X)
+        w = RotationMatrix(X.R).ToQuaternion()
+        pose_q = np.concatenate([[w.w(), w.x(), w.y(), w.z()], X.p, q])
+        out = [np.zeros(size) for size in self._sizes]
+        measure_edges(pose_q, self._constants, 0.0, *_NO_DRAWS, out[0], out[1])
+        estimate_directions(out[0], out[1], self._constants, out[2], out[3])
+        control_sample(pose_q, self._constants, 0.0, *_NO_DRAWS, servo, True, *out)
 
     # --- the context's per-run values (the setters of LegCamera, DesiredLegDirections, LegServoController) ---
     def set_noise(self, context, noise_deg: float, seed: int) -> None:
