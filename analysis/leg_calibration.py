@@ -43,6 +43,28 @@ def joint_centre(u_C: np.ndarray, M_C: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return A, np.linalg.norm(np.cross(M_C - A, u_C), axis=1)
 
 
+def weighted_joint_centre(u_C: np.ndarray, M_C: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (4) weighted by how well each axis line is placed: the point A minimizing
+        sum_k (A - M_k)^T W_k (A - M_k),   W_k = n_k n_k^T / h_k^2 + d_k d_k^T R^2 / h_k^4,
+    with d_k the direction from the optical centre to the axis (perpendicular to u_k), h_k its distance and
+    n_k = u_k x d_k. An axis from two image edges of a cylinder of radius R (eq. 2-3, 15-16) is placed sideways to
+    ~ h eps (eps the edges' angle noise) but in depth to ~ h^2 eps / R, the depth taken from the apparent width:
+    W_k is the inverse of that covariance (up to one common factor). Not the paper's method (eq. 4 weighs every
+    direction alike); returns A and the same distances as joint_centre."""
+    u_C, M_C = np.asarray(u_C, dtype=float), np.asarray(M_C, dtype=float)
+    if len(u_C) < 2:
+        raise CalibrationError("eq. (4) needs at least two leg orientations per locked actuator (N_I >= 2)")
+    u = u_C / np.linalg.norm(u_C, axis=1, keepdims=True)
+    m = M_C - np.sum(M_C * u, axis=1, keepdims=True) * u  # the axis's point nearest the optical centre
+    h = np.linalg.norm(m, axis=1)
+    d = m / h[:, None]
+    n = np.cross(u, d)
+    W = (np.einsum("ki,kj->kij", n, n) / h[:, None, None] ** 2
+         + np.einsum("ki,kj->kij", d, d) * radius**2 / h[:, None, None] ** 4)
+    A = np.linalg.solve(W.sum(axis=0), np.einsum("kij,kj->i", W, M_C))
+    return A, np.linalg.norm(np.cross(M_C - A, u_C), axis=1)
+
+
 def revolute_axis(u_C: np.ndarray) -> np.ndarray:
     """Eq. (5): unit v with v . u_k = 0 for all k, the right singular vector of the smallest singular value."""
     if len(u_C) < 2:
@@ -64,6 +86,7 @@ class LockedActuatorViews:
     q: float
     u_C: np.ndarray  # (N_I, m, 3)
     M_C: np.ndarray  # (N_I, m, 3)
+    weight_radius: float | None = None  # bar radius: the centres by weighted_joint_centre; None: eq. (4)
 
 
 @dataclass(frozen=True)
@@ -76,9 +99,17 @@ class Step1Leg:
     residuals: np.ndarray  # eq. (4) distances, all images and bars (m)
 
 
+def bar_joint_centres(views: LockedActuatorViews) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each bar's joint centre and distances: eq. (4), or weighted_joint_centre with views.weight_radius."""
+    r = views.weight_radius
+    return [joint_centre(views.u_C[:, b], views.M_C[:, b]) if r is None
+            else weighted_joint_centre(views.u_C[:, b], views.M_C[:, b], r) for b in range(views.u_C.shape[1])]
+
+
 def leg_joint_centre(views: LockedActuatorViews) -> tuple[np.ndarray, np.ndarray]:
-    """A_j^m as the centre of its bars' joints (eq. 4 per bar; Section V-C 1 for parallelograms)."""
-    per_bar = [joint_centre(views.u_C[:, b], views.M_C[:, b]) for b in range(views.u_C.shape[1])]
+    """A_j^m as the centre of its bars' joints (eq. 4 per bar, or its weighted form with views.weight_radius;
+    Section V-C 1 for parallelograms)."""
+    per_bar = bar_joint_centres(views)
     return np.mean([c for c, _ in per_bar], axis=0), np.concatenate([r for _, r in per_bar])
 
 

@@ -16,15 +16,16 @@ CURVE_KEYS = ("joint_centre_error_rms_mm", "max_parameter_error_mm", "displaceme
 
 
 def design_curve(mechanism: str, counts, criterion: str, noise_rad: float, seed: int, seeds: int, camera_locations: int,
-                 pose_set_size: int = 20, candidates: int = 40, observed=None, progress=None) -> dict:
-    """Rows {criterion, poses, medians of CURVE_KEYS over seeds seed..seed+seeds-1} for `criterion` and random."""
+                 pose_set_size: int = 20, candidates: int = 40, observed=None, progress=None, weighted_centres: bool = False) -> dict:
+    """Rows {criterion, poses, medians of CURVE_KEYS over seeds seed..seed+seeds-1} for `criterion` and random;
+    weighted_centres: step 1 by the weighted eq. (4) (leg_calibration.weighted_joint_centre)."""
     rows = []
     for crit in dict.fromkeys((criterion, "random")):
         for n in counts:
             if progress:
                 progress(f"{crit}, {n} poses per locked actuator, {seeds} seeds")
             results = [run(mechanism, noise_rad, seed + s, camera_locations, n, pose_set_size, observed,
-                           pose_design=PoseDesign(crit, candidates)) for s in range(seeds)]
+                           pose_design=PoseDesign(crit, candidates), weighted_centres=weighted_centres) for s in range(seeds)]
             row = {"criterion": crit, "poses": int(n)}
             for key in CURVE_KEYS:
                 if key in results[0]:

@@ -149,6 +149,7 @@ class Simulation:
     pose_design: PoseDesign | None = None  # step 1's poses chosen by the CRLB (analysis/mechanism_design.py)
     centre_errors: list = field(default_factory=list)  # step 1: |A_j^m - truth| per leg and bar (m), for the report
     record: Callable | None = None  # record(sim, alpha, kind, leg, group, q, u, M) of each view (analysis.mechanism_recording)
+    weighted_centres: bool = False  # step 1's centres by leg_calibration.weighted_joint_centre instead of eq. (4)
 
 
 def observe(sim: Simulation, alpha: int, config, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -203,9 +204,10 @@ def step1_views(sim: Simulation, alpha: int, leg: int, q_positions, images: int,
         obs = [observe(sim, alpha, c, rng) for c in configs]
         for o in obs if sim.record else ():
             sim.record(sim, alpha, "locked", leg, position, *o)
-        view = lc.LockedActuatorViews(q_lock, np.array([o[1][slot] for o in obs]), np.array([o[2][slot] for o in obs]))
+        view = lc.LockedActuatorViews(q_lock, np.array([o[1][slot] for o in obs]), np.array([o[2][slot] for o in obs]),
+                                      mech.bar_radius if sim.weighted_centres else None)
         true_C = cam.X_CW.apply(mech.p_BA0[leg] + q_lock * mech.w_B[leg] + mech.bar_offsets_B[leg])
-        sim.centre_errors.extend(np.linalg.norm([lc.joint_centre(view.u_C[:, b], view.M_C[:, b])[0] - true_C[b] for b in range(len(true_C))], axis=1))
+        sim.centre_errors.extend(np.linalg.norm([c - t for (c, _), t in zip(lc.bar_joint_centres(view), true_C)], axis=1))
         views.append(view)
     return views
 
@@ -320,7 +322,7 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
            truth: I4Parameters = TABLE_II_IDENTIFIED, a_priori: I4Parameters = TABLE_II_A_PRIORI, progress=None,
            camera: str = "geometric", distortion=DEFAULT_DISTORTION, intrinsics: Intrinsics | None = None, checkerboard_views: int = 12,
            render_supersample: int = SUPERSAMPLE, pose_design: PoseDesign | None = None, record=None,
-           location_design: LocationDesign | None = None) -> dict:
+           location_design: LocationDesign | None = None, weighted_centres: bool = False) -> dict:
     """Section V: truth = Table II identified values, model = a-priori values; steps 1-4; displacement evaluation.
 
     camera="rendered": the lines come from rendered images through a lens of plumb-bob `distortion`, tracked with
@@ -342,7 +344,8 @@ def run_i4(noise_rad: float, seed: int, camera_locations: int = 1, images_per_lo
         cameras, location_report = plain.cameras, {"location_design": report}
     images, image_info = rendered_images(camera, cameras, distortion, intrinsics, checkerboard_views, seed, i4_mechanism(truth).bar_radius,
                                          render_supersample, progress)
-    sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images, pose_design, record=record)
+    sim = Simulation(i4_mechanism(truth), platform, cameras, observed, noise_rad, images, pose_design, record=record,
+                     weighted_centres=weighted_centres)
     q_nominal = sim.mechanism.actuator_positions(platform.points(platform.nominal))
     observations = []
     configs = [platform.sample(rng) for _ in range(pose_set_size)]
@@ -413,13 +416,13 @@ def displacement_gaps(truth: I4Parameters, model: I4Parameters, configs: list, r
 # ---------------------------------------------------------------- the Hexaglide-like experiment
 
 def run_hexaglide(noise_rad: float, seed: int, camera_locations: int = 2, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
+                  observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None, weighted_centres=False) -> dict:
     """A-priori = nominal design, truth = design perturbed by a few mm and mrad; general steps 1-4, eq. (20), (22).
 
     `observed` (one leg tuple per camera location) overrides the default plan hexaglide_plan(camera_locations)."""
     observed = hexaglide_plan(camera_locations) if observed is None else observed
     return run_spatial("hexaglide", hexaglide_like(), Pose(np.eye(3), [0.0, 0.0, 0.5]), hexaglide_cameras, observed, STAGE2_STROKE,
-                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record, location_design=location_design)
+                       noise_rad, seed, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres)
 
 
 def delta_cameras(count: int) -> tuple[CameraModel, ...]:
@@ -456,7 +459,8 @@ def observe_locations(sim, observed, q_nominal, stroke, images_per_locked_actuat
 def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, stroke: float, noise_rad: float, seed: int,
                 images_per_locked_actuator: int = 5, pose_set_size: int = 20, angle_spread: float = 0.15, position_spread: float = 0.10,
                 universal: bool = False, progress=None, pose_design: PoseDesign | None = None, record=None, v_EB_design: np.ndarray | None = None,
-                universal_axes_design: tuple | None = None, location_design: LocationDesign | None = None) -> dict:
+                universal_axes_design: tuple | None = None, location_design: LocationDesign | None = None,
+                weighted_centres: bool = False) -> dict:
     """The general four steps (Table I) on a spatial mechanism with a rigid end-effector; eq. (20), (22) for the poses.
 
     design_and_points = (a-priori Mechanism, p_EB); the truth is it perturbed by a few mm and mrad. cameras(count) gives
@@ -486,7 +490,8 @@ def run_spatial(name: str, design_and_points, nominal: Pose, cameras, observed, 
                                        universal=universal_truth)
     else:
         platform = RigidPlatform(p_EB_truth, nominal, position_spread=position_spread, angle_spread=angle_spread)
-    sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record)
+    sim = Simulation(truth, platform, cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record,
+                     weighted_centres=weighted_centres)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     location_report = {}
     if location_design is not None:
@@ -552,27 +557,27 @@ def axis_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def run_revolute_hexaglide(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                           observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
+                           observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None, weighted_centres=False) -> dict:
     """The Hexaglide-like mechanism with a revolute joint at A_1 (eq. 5) and one at B_4 (IV-D 2), models/mechanism_joints.py."""
     mech, p_EB, v_EB = hexaglide_with_revolute_joints()
     observed = hexaglide_plan(camera_locations) if observed is None else observed
     return run_spatial(mech.name, (mech, p_EB), HOME, hexaglide_cameras, observed, STAGE2_STROKE, noise_rad, seed, images_per_locked_actuator,
-                       pose_set_size, progress=progress, pose_design=pose_design, record=record, location_design=location_design, v_EB_design=v_EB)
+                       pose_set_size, progress=progress, pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres, v_EB_design=v_EB)
 
 
 def run_universal_delta(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-                        observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
+                        observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None, weighted_centres=False) -> dict:
     """The 3-PUU Delta-like mechanism with universal joints at A_j and B_j whose axes act on the kinematics
     (models/mechanism_joints.delta_with_universal_joints); the axes from Section IV-D 3."""
     mech, p_EB, axes = delta_with_universal_joints()
     observed = tuple((0, 1, 2) for _ in range(camera_locations)) if observed is None else observed
     return run_spatial(mech.name, (mech, p_EB), Pose(np.eye(3), np.zeros(3)), delta_cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
                        images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15, progress=progress,
-                       pose_design=pose_design, record=record, location_design=location_design, universal_axes_design=axes)
+                       pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres, universal_axes_design=axes)
 
 
 def run_translational(name: str, noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5,
-                      pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None) -> dict:
+                      pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None, location_design=None, weighted_centres=False) -> dict:
     """The Delta-like or Orthoglide-like mechanism (models/mechanism_translational.py): the platform only translates
     (+- 0.15 m for the Delta, +- 0.08 m for the Orthoglide), every location sees the three legs unless `observed` says otherwise."""
     design = linear_delta() if name == "delta" else orthoglide_like()
@@ -580,7 +585,7 @@ def run_translational(name: str, noise_rad: float, seed: int, camera_locations: 
     cameras = delta_cameras if name == "delta" else orthoglide_cameras
     return run_spatial(name, design, Pose(np.eye(3), np.zeros(3)), cameras, observed, TRANSLATIONAL_STROKE, noise_rad, seed,
                        images_per_locked_actuator, pose_set_size, angle_spread=0.0, position_spread=0.15 if name == "delta" else 0.08,
-                       universal=True, progress=progress, pose_design=pose_design, record=record, location_design=location_design)
+                       universal=True, progress=progress, pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres)
 
 
 def hexaglide_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
@@ -606,7 +611,8 @@ def planar_cameras(count: int) -> tuple[CameraModel, ...]:
 
 
 def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_per_locked_actuator: int = 5, pose_set_size: int = 20,
-               observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None) -> dict:
+               observed: tuple[tuple[int, ...], ...] | None = None, progress=None, pose_design: PoseDesign | None = None, record=None,
+               weighted_centres: bool = False) -> dict:
     """The four-leg planar instance: revolute joints at A_j (eq. 5) and B_j, planar frames, eq. (10) and (18).
 
     Default plan: every location sees the four legs."""
@@ -619,7 +625,8 @@ def run_planar(noise_rad: float, seed: int, camera_locations: int = 1, images_pe
     rng = np.random.default_rng(seed)
     truth, p_EB_truth = perturbed_planar(design, p_EB_design, rng)
     platform = PlanarPlatform(p_EB_truth)
-    sim = Simulation(truth, platform, planar_cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record)
+    sim = Simulation(truth, platform, planar_cameras(camera_locations), observed, noise_rad, pose_design=pose_design, record=record,
+                     weighted_centres=weighted_centres)
     q_nominal = truth.actuator_positions(platform.points(platform.nominal))
     prior_B, prior_EB, _, _ = in_planar_frames(design, p_EB_design)
     true_B, true_EB, X_oB, X_oE = in_planar_frames(truth, p_EB_truth)
@@ -687,35 +694,36 @@ def planar_parameters(mech: Mechanism, p_EB: np.ndarray, label: str) -> dict:
 
 def run(mechanism: str, noise_rad: float, seed: int, camera_locations: int, images_per_locked_actuator: int = 5,
         pose_set_size: int = 20, observed=None, progress=None, pose_design: PoseDesign | None = None, record=None,
-        location_design: LocationDesign | None = None, **i4_images) -> dict:
+        location_design: LocationDesign | None = None, weighted_centres: bool = False, **i4_images) -> dict:
     """Dispatch on the mechanism name; raise CalibrationError for an unknown one or a bad plan. record: called with
     each view as it is made (analysis.mechanism_recording.MechanismRecorder).
 
     i4_images: run_i4's camera, distortion, intrinsics, checkerboard_views (the I4 only). location_design: the camera
-    locations chosen by the CRLB (analysis/mechanism_location_design.py) instead of the mechanism's fixed ones."""
+    locations chosen by the CRLB (analysis/mechanism_location_design.py) instead of the mechanism's fixed ones.
+    weighted_centres: step 1's joint centres by leg_calibration.weighted_joint_centre instead of eq. (4)."""
     if camera_locations < 1:
         raise CalibrationError(f"--camera-locations must be at least 1, got {camera_locations}")
     if mechanism == "i4":
         if observed is not None:
             raise CalibrationError("the I4 plan is fixed: every camera location sees the four legs (Section V-C)")
         return run_i4(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, progress=progress, pose_design=pose_design, record=record,
-                      location_design=location_design, **i4_images)
+                      location_design=location_design, weighted_centres=weighted_centres, **i4_images)
     if mechanism == "hexaglide":
         return run_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                             pose_design=pose_design, record=record, location_design=location_design)
+                             pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres)
     if mechanism == "hexaglide-revolute":
         return run_revolute_hexaglide(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                                      pose_design=pose_design, record=record, location_design=location_design)
+                                      pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres)
     if mechanism == "delta-universal":
         return run_universal_delta(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                                   pose_design=pose_design, record=record, location_design=location_design)
+                                   pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres)
     if mechanism in ("delta", "orthoglide"):
         return run_translational(mechanism, noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                                 pose_design=pose_design, record=record, location_design=location_design)
+                                 pose_design=pose_design, record=record, location_design=location_design, weighted_centres=weighted_centres)
     if mechanism == "planar" and location_design is not None:
         raise CalibrationError("designed camera locations are built for the spatial mechanisms (the planar one's cameras "
                                "look down on its plane)")
     if mechanism == "planar":
         return run_planar(noise_rad, seed, camera_locations, images_per_locked_actuator, pose_set_size, observed, progress=progress,
-                          pose_design=pose_design, record=record)
+                          pose_design=pose_design, record=record, weighted_centres=weighted_centres)
     raise CalibrationError(f"unknown mechanism '{mechanism}' (choose from {', '.join(MECHANISMS)})")

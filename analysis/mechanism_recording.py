@@ -136,7 +136,7 @@ class MechanismRecorder:
 
 # ---------------------------------------------------------------- in
 
-def _observations(views: dict, n: int) -> list[LocationObservations]:
+def _observations(views: dict, n: int, weight_radius: float | None = None) -> list[LocationObservations]:
     """Per location (sorted): its legs (those of its pose views), their locked views per actuator position, the pose set."""
     out = []
     for alpha in sorted({a for a, _, _, _ in views}):
@@ -153,7 +153,7 @@ def _observations(views: dict, n: int) -> list[LocationObservations]:
             positions = sorted((g, v) for (a, kind, leg, g), v in views.items() if a == alpha and kind == "locked" and leg == j)
             if not positions:
                 raise RecordingError(f"camera location {alpha + 1}: leg {j + 1} has no step-1 view (kind 'locked', leg {j + 1})")
-            locked.append(tuple(_locked_views(j, images) for _, images in positions))
+            locked.append(tuple(_locked_views(j, images, weight_radius) for _, images in positions))
         q = np.array([v[0] for _, v in poses])
         u = np.array([[unit(np.mean([ax[(j, b)][0] for b in _bars(ax, j)], axis=0)) for j in legs] for _, (_, ax) in poses])
         out.append(LocationObservations(legs, tuple(locked), lc.PoseSetViews(legs, q, u)))
@@ -164,19 +164,21 @@ def _bars(axes: dict, leg: int) -> list[int]:
     return sorted(b for j, b in axes if j == leg)
 
 
-def _locked_views(leg: int, images: list) -> lc.LockedActuatorViews:
-    """Step 1 data of `leg` locked at one position: q from the encoders, (u, M) of its bars in each image."""
+def _locked_views(leg: int, images: list, weight_radius: float | None = None) -> lc.LockedActuatorViews:
+    """Step 1 data of `leg` locked at one position: q from the encoders, (u, M) of its bars in each image;
+    weight_radius: the centres by leg_calibration.weighted_joint_centre."""
     bars = _bars(images[0][1], leg)
     if any(_bars(ax, leg) != bars for _, ax in images):
         raise RecordingError(f"leg {leg + 1}: its locked views show different bars")
     u = np.array([[ax[(leg, b)][0] for b in bars] for _, ax in images])
     M = np.array([[ax[(leg, b)][1] for b in bars] for _, ax in images])
-    return lc.LockedActuatorViews(float(np.mean([q[leg] for q, _ in images])), u, M)
+    return lc.LockedActuatorViews(float(np.mean([q[leg] for q, _ in images])), u, M, weight_radius)
 
 
-def calibrate_mechanism_recording(cfg, name: str, path: str | Path, progress=None) -> dict:
+def calibrate_mechanism_recording(cfg, name: str, path: str | Path, progress=None, weighted_centres: bool = False) -> dict:
     """Steps 1-4 of Table I on a recorded mechanism calibration (models/mechanism_recording.py) of the built-in
-    mechanism `name`, from its a-priori model; with a ground-truth side file, the errors against it."""
+    mechanism `name`, from its a-priori model; with a ground-truth side file, the errors against it.
+    weighted_centres: step 1's centres by leg_calibration.weighted_joint_centre instead of eq. (4)."""
     t0 = time.perf_counter()
     n, radius = actuator_count(name), bar_radius(name)
     views = defaultdict(list)  # (alpha, kind, leg, group) -> [(q, {(leg, bar): (u, M)})]; a pose group: (q, axes)
@@ -200,7 +202,7 @@ def calibrate_mechanism_recording(cfg, name: str, path: str | Path, progress=Non
         intrinsics = reader.intrinsics.as_dict()
     if not views:
         raise RecordingError(f"{path}: no view in the recording")
-    observations = _observations(views, n)
+    observations = _observations(views, n, radius if weighted_centres else None)
     check_plan(n, [o.legs for o in observations], images_per_locked_actuator=min(len(p.u_C) for o in observations for l in o.locked for p in l),
                pose_set_size=min(len(o.pose_set.q) for o in observations),
                **{"actuator_positions": min(len(l) for o in observations for l in o.locked), **plan_conditions(name, n)})

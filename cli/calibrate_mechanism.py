@@ -55,6 +55,9 @@ def add_arguments(p):
                         "random choices, over --curve-seeds seeds, and print (with --out: write design_curve.json) the accuracy")
     p.add_argument("--curve-seeds", type=int, default=5, metavar="S", help="--design-curve: seeds seed..seed+S-1 (default 5)")
     # -- end designed poses --
+    p.add_argument("--joint-centre-fit", choices=("eq4", "weighted"), default="eq4",
+                   help="step 1's joint centres: eq4, the paper's least squares (default), or weighted, each axis line "
+                        "weighted by how well its two edges place it sideways and in depth (leg_calibration.weighted_joint_centre)")
     p.add_argument("--design-locations", default=None, metavar="CRITERION",
                    help="choose the --camera-locations camera locations by the CRLB of step 1's joint centres: a-optimal, "
                         "d-optimal, or random among 45 candidates around the mechanism's own first location (which are "
@@ -195,7 +198,8 @@ def run(args) -> int:
         from legvision.analysis.mechanism_design_curve import design_curve, design_curve_table
 
         curve = design_curve(args.mechanism, counts, args.design, np.deg2rad(noise_deg), seed, args.curve_seeds, locations, args.pose_set,
-                             args.candidates, observed, progress)
+                             args.candidates, observed, progress,
+                             weighted_centres=args.joint_centre_fit == "weighted")
         if args.out:
             from pathlib import Path
 
@@ -204,8 +208,10 @@ def run(args) -> int:
         return 0
 
     result = run_experiment(args.mechanism, np.deg2rad(noise_deg), seed, locations, args.images_per_actuator, args.pose_set, observed, progress,
-                            pose_design=pose_design, record=record, location_design=location_design, **rendered)
-    result = {"noise_deg": noise_deg, "seed": seed, "camera_locations": locations, "images_per_locked_actuator": args.images_per_actuator,
+                            pose_design=pose_design, record=record, location_design=location_design,
+                            weighted_centres=args.joint_centre_fit == "weighted", **rendered)
+    result = {"noise_deg": noise_deg, "seed": seed, "camera_locations": locations, "joint_centre_fit": args.joint_centre_fit,
+              "images_per_locked_actuator": args.images_per_actuator,
               "pose_set_size": args.pose_set, **({"design": args.design, "candidates": args.candidates} if pose_design else {}), **result}
     if args.out:
         from pathlib import Path
@@ -241,7 +247,9 @@ def run_input(args, cfg) -> int:
         raise ConfigError(f"unknown mechanism '{args.mechanism}' (choose from {', '.join(MECHANISMS)})")
     if args.out:
         claim_output_folder(args.out, args)
-    result = calibrate_mechanism_recording(cfg, args.mechanism, args.input, progress_callback("calibrate-mechanism --input", not args.quiet, unit="view"))
+    result = calibrate_mechanism_recording(cfg, args.mechanism, args.input, progress_callback("calibrate-mechanism --input", not args.quiet, unit="view"),
+                                           weighted_centres=args.joint_centre_fit == "weighted")
+    result = {"joint_centre_fit": args.joint_centre_fit, **result}
     if args.out:
         write_json_atomic(f"{args.out}/result.json", result)
     if args.json:

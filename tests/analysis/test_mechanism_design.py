@@ -54,6 +54,29 @@ def test_crlb_of_the_joint_centre_matches_the_maximum_likelihood_scatter():
     assert np.sqrt(np.mean(np.square(eq4))) > 0.95 * bound  # eq. (4) is unweighted: at best the bound
 
 
+def test_the_weighted_eq4_reaches_the_bound_where_eq4_does_not():
+    """leg_calibration.weighted_joint_centre weighs each axis line by the inverse of its placement's covariance (sideways
+    h eps, in depth h^2 eps / R): on the same noisy images its scatter is within 30 % of the CRLB, eq. (4)'s is
+    several times it (measured 0.95x and 4.0x, 80 draws); noise-free both give the centre to rounding."""
+    sim, start_C, end_C = i4_candidates(5)
+    start_C, end_C = start_C[:, 0], end_C[:, 0]  # one bar, five images
+    radius, amplitude = sim.mechanism.bar_radius, np.deg2rad(0.002)
+    exact = bar_axis_from_edges(orient_edges(np.array([measure_bar_edges(sim.cameras[0], s[None], e[None], radius, 0.0, None)[0]
+                                                       for s, e in zip(start_C, end_C)]), 0.5 * (start_C + end_C)), radius, end_C - start_C)
+    assert np.linalg.norm(lc.weighted_joint_centre(*exact, radius)[0] - start_C[0]) < 1e-9
+    rng = np.random.default_rng(1)
+    weighted, eq4 = [], []
+    for _ in range(80):
+        edges = np.array([measure_bar_edges(sim.cameras[0], s[None], e[None], radius, amplitude, rng)[0] for s, e in zip(start_C, end_C)])
+        u, M = bar_axis_from_edges(orient_edges(edges, 0.5 * (start_C + end_C)), radius, end_C - start_C)
+        weighted.append(np.linalg.norm(lc.weighted_joint_centre(u, M, radius)[0] - start_C[0]))
+        eq4.append(np.linalg.norm(lc.joint_centre(u, M)[0] - start_C[0]))
+    bound = predicted_centre_rms(start_C[:, None], end_C[:, None], radius, amplitude)
+    rms_weighted, rms_eq4 = np.sqrt(np.mean(np.square(weighted))), np.sqrt(np.mean(np.square(eq4)))
+    assert rms_weighted < 1.3 * bound and rms_weighted > 0.8 * bound
+    assert rms_eq4 > 2 * rms_weighted
+
+
 def test_a_and_d_optimal_poses_beat_random_ones_by_their_bound():
     sim, start_C, end_C = i4_candidates(40)
     radius = sim.mechanism.bar_radius

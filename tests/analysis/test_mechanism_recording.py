@@ -46,18 +46,20 @@ def test_edge_points_lie_on_the_cylinder_edges_and_give_back_the_axis(lens):
         assert np.allclose(u3, -u, atol=1e-9)
 
 
-@pytest.mark.parametrize("mechanism, locations, carrier", [
-    ("i4", 1, "rec.mcap"), ("i4", 2, "dir"), ("hexaglide", 2, "rec.db3"), ("planar", 1, "dir"), ("delta", 1, "rec.mcap"),
+@pytest.mark.parametrize("mechanism, locations, carrier, weighted", [
+    ("i4", 1, "rec.mcap", False), ("i4", 2, "dir", False), ("hexaglide", 2, "rec.db3", False), ("planar", 1, "dir", False),
+    ("delta", 1, "rec.mcap", False), ("i4", 1, "dir", True),
 ])
-def test_a_recorded_simulation_calibrates_as_the_in_memory_one(tmp_path, mechanism, locations, carrier):
+def test_a_recorded_simulation_calibrates_as_the_in_memory_one(tmp_path, mechanism, locations, carrier, weighted):
     """Round trip: the in-memory calibration, recorded (through a lens), then read back: the same parameters, to the
-    least-squares solver's convergence (the recorded bar axes agree to ~1e-13; steps 2-4 then move by ~1e-9)."""
+    least-squares solver's convergence (the recorded bar axes agree to ~1e-13; steps 2-4 then move by ~1e-9); with
+    the weighted eq. (4) on both sides too."""
     cfg = load_config(overrides=["recording.distortion=[-0.12,0.03,0.0005,-0.0005,0.0]"])
     path = tmp_path / carrier
     recorder = MechanismRecorder(cfg, path, mechanism)
-    in_memory = run(mechanism, np.deg2rad(0.0007), 0, locations, record=recorder)
+    in_memory = run(mechanism, np.deg2rad(0.0007), 0, locations, record=recorder, weighted_centres=weighted)
     recorder.finish(in_memory)
-    replay = calibrate_mechanism_recording(cfg, mechanism, path)
+    replay = calibrate_mechanism_recording(cfg, mechanism, path, weighted_centres=weighted)
     assert replay["views"] == recorder.count
     assert replay["camera_locations"] == locations
     for name, p in in_memory["parameters"].items():

@@ -78,3 +78,15 @@ def test_design_curve_writes_designed_and_random_rows(tmp_path, capsys):
     assert curve == json.loads(capsys.readouterr().out)
     assert [(r["criterion"], r["poses"]) for r in curve["rows"]] == [("d-optimal", 2), ("d-optimal", 3), ("random", 2), ("random", 3)]
     assert all(r["joint_centre_error_rms_mm"] > 0 for r in curve["rows"])
+
+
+def test_the_weighted_joint_centre_fit_is_chosen_and_recorded(capsys):
+    """--joint-centre-fit weighted: result.json says which fit ran, and on the same images (same seed) step 1's true
+    joint-centre error falls well below eq. (4)'s (measured 0.53 against 3.81 mm for the I4 at seed 0)."""
+    out = {}
+    for fit in ("eq4", "weighted"):
+        assert main(["calibrate-mechanism", "--mechanism", "i4", "--joint-centre-fit", fit, "--seed", "0", "--json"]) == 0
+        out[fit] = json.loads(capsys.readouterr().out)
+        assert out[fit]["joint_centre_fit"] == fit
+    assert out["weighted"]["joint_centre_error_rms_mm"] < out["eq4"]["joint_centre_error_rms_mm"] / 3
+    assert out["weighted"]["parameters"]["H"]["truth"] == out["eq4"]["parameters"]["H"]["truth"]  # the same mechanism
