@@ -174,3 +174,58 @@ def test_the_predicted_rms_is_the_bound_of_a_known_information():
     two = predicted_rms_mm(np.stack([k * np.eye(3)[None], 4 * k * np.eye(3)[None]]), a)
     assert two == pytest.approx(1e3 * np.sqrt((3 / k + 3 / (4 * k)) / 2) * a / 3, rel=1e-12)
     assert predicted_rms_mm(k * np.eye(3)[None], 0.0) is None
+
+
+def _bar_at_pixel(cam, col, row, depth=1.5, length=0.1):
+    """A bar (1 leg, 1 bar, in W) whose middle projects on pixel (col, row), lying along the image rows."""
+    ray = np.array([(col - cam.cx) / cam.fx, (row - cam.cy) / cam.fy, 1.0])
+    mid_C = depth * ray
+    start_C, end_C = mid_C - [0.0, length / 2, 0.0], mid_C + [0.0, length / 2, 0.0]
+    X_WC = cam.X_WC
+    return X_WC.apply(start_C).reshape(1, 1, 3), X_WC.apply(end_C).reshape(1, 1, 3)
+
+
+@pytest.mark.parametrize("col", [40.0, 984.0])  # 1024-pixel image: within 10 % of the left, then of the right border
+def test_a_workspace_pose_in_the_image_border_makes_a_candidate_unusable(col):
+    cam = delta_cameras(1)[0]
+    centre = _bar_at_pixel(cam, cam.cx, cam.cy)
+    border = _bar_at_pixel(cam, col, cam.cy)
+    locked = {(0, 0): [centre, centre]}
+    assert location_information((cam,), (0,), 0.005, locked, pose_bars=[centre])[1][0]
+    info, usable = location_information((cam,), (0,), 0.005, locked, pose_bars=[border])
+    assert not usable[0]
+    # ... while the bar itself is in the image (the margin, not the image, refuses it): its images inform the centre
+    info, usable = location_information((cam,), (0,), 0.005, {(0, 0): [border, border]})
+    assert not usable[0] and np.trace(info[0, 0]) > 0
+
+
+def test_each_bar_of_a_leg_gets_its_own_centre_information():
+    """Two bars of one leg (m = 2): centre k*m + b holds bar b's information, twice with two identical images."""
+    cam = delta_cameras(1)[0]
+    (s0, e0), (s1, e1) = _bar_at_pixel(cam, 400.0, 300.0), _bar_at_pixel(cam, 620.0, 420.0, depth=1.2)
+    start, end = np.concatenate([s0, s1], axis=1), np.concatenate([e0, e1], axis=1)  # (1 leg, 2 bars, 3)
+    info, usable = location_information((cam,), (0,), 0.005, {(0, 0): [(start, end), (start, end)]})
+    assert usable[0] and info.shape == (1, 2, 3, 3)
+    R_WC, X_CW = cam.X_WC.R, cam.X_CW
+    for b, (s, e) in enumerate(((s0, e0), (s1, e1))):
+        I_C = bar_centre_information(X_CW.apply(s[0, 0]), X_CW.rotate(e[0, 0] - s[0, 0]), 0.005)
+        assert np.allclose(info[0, b], 2 * R_WC @ I_C @ R_WC.T, rtol=1e-9, atol=1e-9 * np.abs(I_C).max())
+
+
+def test_random_locations_are_distinct():
+    """With only the mechanism's own two locations usable, `random` must return both, whatever the seed."""
+    from legvision.analysis.mechanism_location_design import choose_locations
+
+    defaults = delta_cameras(2)
+    target_bar = _bar_at_pixel(defaults[0], defaults[0].cx, defaults[0].cy)
+    mid = target_bar[0][0, 0]
+    nowhere = ((mid - [0.0, 0.0, 500.0]).reshape(1, 1, 3), (mid + [0.0, 0.0, 500.0]).reshape(1, 1, 3))  # in no image
+
+    def draw_locked(leg, q, count, rng):
+        return [target_bar] * count
+
+    for seed in range(8):
+        cams, report = choose_locations(LocationDesign("random"), defaults, (0,), 0.005, draw_locked,
+                                        lambda count, rng: [nowhere], {0: [0.0]}, np.deg2rad(0.001),
+                                        np.random.default_rng(seed))
+        assert sorted(report["chosen_candidates"]) == [0, 1] and report["usable_candidates"] == 2
