@@ -200,16 +200,22 @@ def test_a_workspace_pose_in_the_image_border_makes_a_candidate_unusable(col):
 
 
 def test_each_bar_of_a_leg_gets_its_own_centre_information():
-    """Two bars of one leg (m = 2): centre k*m + b holds bar b's information, twice with two identical images."""
+    """Two bars of one leg (m = 2) at two lock positions: centre k*m + b holds bar b's information at position k,
+    twice with two identical images."""
     cam = delta_cameras(1)[0]
-    (s0, e0), (s1, e1) = _bar_at_pixel(cam, 400.0, 300.0), _bar_at_pixel(cam, 620.0, 420.0, depth=1.2)
-    start, end = np.concatenate([s0, s1], axis=1), np.concatenate([e0, e1], axis=1)  # (1 leg, 2 bars, 3)
-    info, usable = location_information((cam,), (0,), 0.005, {(0, 0): [(start, end), (start, end)]})
-    assert usable[0] and info.shape == (1, 2, 3, 3)
+    bars = {0: (_bar_at_pixel(cam, 400.0, 300.0), _bar_at_pixel(cam, 620.0, 420.0, depth=1.2)),
+            1: (_bar_at_pixel(cam, 450.0, 500.0, depth=1.4), _bar_at_pixel(cam, 560.0, 250.0, depth=1.6))}
+    locked = {}
+    for k, ((s0, e0), (s1, e1)) in bars.items():
+        start, end = np.concatenate([s0, s1], axis=1), np.concatenate([e0, e1], axis=1)  # (1 leg, 2 bars, 3)
+        locked[(0, k)] = [(start, end), (start, end)]
+    info, usable = location_information((cam,), (0,), 0.005, locked)
+    assert usable[0] and info.shape == (1, 4, 3, 3)
     R_WC, X_CW = cam.X_WC.R, cam.X_CW
-    for b, (s, e) in enumerate(((s0, e0), (s1, e1))):
-        I_C = bar_centre_information(X_CW.apply(s[0, 0]), X_CW.rotate(e[0, 0] - s[0, 0]), 0.005)
-        assert np.allclose(info[0, b], 2 * R_WC @ I_C @ R_WC.T, rtol=1e-9, atol=1e-9 * np.abs(I_C).max())
+    for k, pair in bars.items():
+        for b, (s, e) in enumerate(pair):
+            I_C = bar_centre_information(X_CW.apply(s[0, 0]), X_CW.rotate(e[0, 0] - s[0, 0]), 0.005)
+            assert np.allclose(info[0, 2 * k + b], 2 * R_WC @ I_C @ R_WC.T, rtol=1e-9, atol=1e-9 * np.abs(I_C).max())
 
 
 def test_random_locations_are_distinct():
