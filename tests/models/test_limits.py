@@ -33,3 +33,13 @@ def test_mem_available_is_read_in_kibibytes(monkeypatch):
     meminfo = "MemTotal:       16318412 kB\nMemFree:          1234567 kB\nMemAvailable:    2048 kB\nBuffers:  1 kB\n"
     monkeypatch.setattr(limits, "open", lambda *args, **kwargs: io.StringIO(meminfo), raising=False)
     assert limits.available_memory_bytes() == 2 * 2**20
+
+
+def test_a_request_of_exactly_the_share_fits(monkeypatch):
+    """check_fits refuses what *exceeds* MEMORY_SHARE (80 %) of MemAvailable: the share itself fits, one byte more not."""
+    available = 10 * 2**30
+    monkeypatch.setattr(limits, "available_memory_bytes", lambda: available)
+    share = 0.8 * available  # 8 GiB, an exact binary number
+    limits.check_fits(share, "the scans", "scan.resolution")
+    with pytest.raises(ConfigError, match="scan.resolution"):
+        limits.check_fits(share + 1, "the scans", "scan.resolution")

@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -107,3 +109,13 @@ def test_plucker_coordinates_do_not_depend_on_the_length_of_the_direction(rng):
     np.testing.assert_allclose(h2, h1, atol=1e-14)
     np.testing.assert_allclose(s2, s1, atol=1e-15)
     np.testing.assert_allclose(s1, np.linalg.norm(np.cross(p, u), axis=1), atol=1e-15)  # h = |p x u| for a unit u
+
+
+def test_an_optical_centre_on_the_cylinder_surface_is_refused():
+    """Eq. (15)-(16) need h > R: at h = R (the centre on the surface) cos(theta) = 0 and both edges coincide."""
+    u, h_dir, h = plucker_from_point_direction(np.array([0.25, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]))
+    assert h == 0.25  # exact: |(0.25, 0, 0) x (0, 0, 1)|
+    with pytest.raises(VisibilityError, match="inside a leg cylinder"):
+        cylinder_edges(u, h_dir, h, 0.25)
+    e1, e2 = cylinder_edges(u, h_dir, h, math.nextafter(0.25, 0.0))  # just outside: two distinct edges
+    assert np.all(np.isfinite(e1)) and not np.allclose(e1, e2)
