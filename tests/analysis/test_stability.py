@@ -216,6 +216,10 @@ def test_cli_small_run_writes_json_and_figures(tmp_path, capsys):
     np.testing.assert_allclose(np.array(data["linearized_eigenvalues_perfect_calibration"])[:, 0], -1.0, rtol=1e-3)
     drake = np.array(data["linearized_eigenvalues_drake_perfect_calibration"])
     np.testing.assert_allclose(drake[:, 0], data["linearized_drake"]["ideal_sampled_rate"], rtol=2e-3)
+    # The reported relative distance from the ideal rate, recomputed from the reported (real, imaginary) pairs.
+    ideal = data["linearized_drake"]["ideal_sampled_rate"]
+    assert data["linearized_drake"]["max_relative_difference_from_ideal_sampled_perfect_calibration"] == pytest.approx(
+        np.max(np.hypot(drake[:, 0] - ideal, drake[:, 1])) / abs(ideal), rel=1e-9, abs=1e-15)
     assert len(data["linearized_eigenvalues_drake"]) == 6
     assert data["linearized_drake"]["max_abs_difference_from_kinematic_sampled"] < 2e-3
     for f in data["figures"]:

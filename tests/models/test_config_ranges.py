@@ -9,7 +9,7 @@ from legvision.models.errors import ConfigError
 @pytest.mark.parametrize("section, key", [
     ("scenario", "converged_position_mm"), ("scenario", "converged_orientation_deg"), ("scenario", "duration"),
     ("robot", "leg_radius"), ("robot", "max_leg_speed"), ("controller", "gain"), ("controller", "slope_zero"),
-    ("simulation", "time_step"),
+    ("simulation", "time_step"), ("camera", "max_sample_age_s"),
 ])
 @pytest.mark.parametrize("value", [0.0, -1.0])
 def test_a_quantity_that_must_be_positive_is_refused_at_zero_and_below(section, key, value):
