@@ -196,7 +196,7 @@ STUDIES = {"tails": _tails, "geometry": _geometry, "error-sources": _error_sourc
 def run(args) -> int:
     from pathlib import Path
 
-    from legvision.cli.common import check_output_folder, checked_seed, claim_output_folder
+    from legvision.cli.common import checked_seed, claim_output_folder
     from legvision.models.config import load_config
     from legvision.models.errors import ConfigError
     from legvision.models.io import save_figure_atomic, to_json_text, write_json_atomic, write_text_atomic
@@ -206,7 +206,6 @@ def run(args) -> int:
     if args.dask_timeout is not None and not args.dask_timeout > 0:
         raise ConfigError(f"--dask-timeout must be a positive number of seconds, got {args.dask_timeout}")
     out = Path(args.out) if args.out != "results/study" else Path(args.out) / args.name
-    check_output_folder(out)
     cfg = load_config(args.config, args.set)
     seed = checked_seed(cfg, args.seed)
     # Locked while it runs; a rerun of the same study resumes (its saved cells carry their settings).

@@ -100,6 +100,12 @@ CASES = [
     "calibrate-mechanism --seed -1 --out @o",
     "calibrate-mechanism --out @afile",
     "calibrate-mechanism --out /proc/legvision/x",
+    "calibrate-mechanism --joint-centre-fit bogus --out @o",
+    "calibrate-mechanism --design-locations e-optimal --out @o",
+    "calibrate-mechanism --mechanism planar --design-locations a-optimal --out @o",
+    "calibrate-mechanism --mechanism hexaglide --design-locations a-optimal --out @o",
+    "calibrate-mechanism --mechanism delta --design-locations random --camera-locations 46 --out @o",
+    "calibrate-mechanism --design-locations a-optimal --input @nothing.mcap --out @o",
     # image-noise
     "image-noise --frames 0 --out @o",
     "image-noise --annotated -1 --out @o",

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from legvision.models.errors import ConfigError, VisibilityError
+from legvision.models.errors import ConfigError, KinematicsError, VisibilityError
 from legvision.models.pose import small_motion
 from legvision.models.so3 import angle_between
-from legvision.models.target import check_target_visible, observe_target, target_points, target_pose
+from legvision.models.target import MIN_TARGET_POINTS, check_target_visible, observe_target, target_points, target_pose
 
 
 def test_target_points_need_four_finite_non_collinear_triples(cfg):
@@ -18,16 +18,34 @@ def test_target_points_need_four_finite_non_collinear_triples(cfg):
         target_points(np.outer(np.arange(4.0), [0.0, 0.0, 0.01]).reshape(-1))
 
 
+def _assert_pnp_recovers(cfg, X_WE, p_ET, atol):
+    """PnP on the exact pixels of p_ET (all visible) gives X_CE = X_CW X_WE."""
+    pixels, visible = observe_target(cfg.camera, X_WE, p_ET)
+    assert visible.all()
+    X_CE = target_pose(pixels, p_ET, cfg.camera)
+    truth = cfg.camera.X_CW @ X_WE
+    np.testing.assert_allclose(X_CE.R, truth.R, atol=atol)
+    np.testing.assert_allclose(X_CE.p, truth.p, atol=atol)
+    return pixels
+
+
 def test_pnp_recovers_the_pose_from_exact_pixels(cfg, rng):
     p_ET = target_points(cfg.target.points)
     for _ in range(3):
-        X_WE = small_motion(cfg.goal_pose(), rng, shift=0.03, angle_deg=5.0)
-        pixels, visible = observe_target(cfg.camera, X_WE, p_ET)
-        assert visible.all()
-        X_CE = target_pose(pixels, p_ET, cfg.camera)
-        truth = cfg.camera.X_CW @ X_WE
-        np.testing.assert_allclose(X_CE.R, truth.R, atol=1e-9)
-        np.testing.assert_allclose(X_CE.p, truth.p, atol=1e-9)
+        _assert_pnp_recovers(cfg, small_motion(cfg.goal_pose(), rng, shift=0.03, angle_deg=5.0), p_ET, 1e-9)
+
+
+def test_four_target_points_are_enough_and_three_are_not(cfg):
+    """MIN_TARGET_POINTS = 4 (docs: "PnP needs at least 4 target points"): four points are accepted and give the pose
+    from exact pixels, three are refused before OpenCV sees them."""
+    assert MIN_TARGET_POINTS == 4
+    four = target_points(cfg.target.points)[:4]
+    assert target_points(four.ravel()).shape == (4, 3)
+    with pytest.raises(ConfigError, match="at least 4 target points, got 3"):
+        target_points(four[:3].ravel())
+    pixels = _assert_pnp_recovers(cfg, cfg.goal_pose(), four, 1e-8)
+    with pytest.raises(KinematicsError, match="PnP needs at least 4 points, got 3"):
+        target_pose(pixels[:3], four[:3], cfg.camera)
 
 
 def test_bearing_noise_stays_within_the_amplitude(cfg, rng):
